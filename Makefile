@@ -1,0 +1,34 @@
+# Two commands for a fresh Debian/Ubuntu machine: `make fit` and `make test`.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+# torch goes in first, on its own, so lightning/kornia never drag in a multi-GB CUDA build.
+# The default pin is a CPU build available on our dev/CI machines; elsewhere override, e.g.
+#   make test TORCH_SPEC="torch" TORCH_PIP_ARGS="--index-url <your PyTorch CPU wheel index>"
+TORCH_SPEC ?= torch==2.13.0
+TORCH_PIP_ARGS ?=
+OUT ?= runs/preview
+
+.PHONY: venv fit test bench clean
+
+$(VENV)/.installed: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PY) -c "import torch" 2>/dev/null || $(PIP) install -q "$(TORCH_SPEC)" $(TORCH_PIP_ARGS)
+	$(PIP) install -q -e ".[test]"
+	touch $@
+
+venv: $(VENV)/.installed
+
+fit: venv
+	$(PY) -m memnav.envs.preview --seed 3 --out $(OUT)
+
+test: venv
+	$(PY) -m pytest -q
+
+bench: venv
+	$(PY) -m memnav.bench render --json runs/bench/render.json
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

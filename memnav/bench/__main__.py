@@ -1,0 +1,34 @@
+"""Entry point: ``python -m memnav.bench {render} [options]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m memnav.bench")
+    sub = p.add_subparsers(dest="which", required=True)
+    r = sub.add_parser("render", help="panorama rendering vs a bare mujoco.Renderer floor")
+    r.add_argument("--json", default="runs/bench/render.json", help="where to write results")
+    r.add_argument("--seed", type=int, default=3, help="house seed (the default house)")
+    r.add_argument("--rounds", type=int, default=5, help="alternating ours/floor rounds")
+    r.add_argument("--seconds", type=float, default=1.0, help="seconds per round")
+    r.add_argument("--workers", type=int, nargs="*", default=[1, 2],
+                   help="process counts for the multi-process figures")
+    r.add_argument("--views", type=int, default=4)
+    r.add_argument("--size", type=int, default=128, help="pixels per view side")
+    args = p.parse_args(argv)
+    if args.which == "render":
+        # The floor uses mujoco.Renderer, which fixes its GL backend when mujoco is first
+        # imported: choose the backend before anything imports mujoco.
+        from memnav.envs import gl
+
+        gl.select_backend()
+        from memnav.bench import render
+
+        render.run(args)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

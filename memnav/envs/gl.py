@@ -1,0 +1,98 @@
+"""Choosing and creating the offscreen OpenGL context (EGL on GPUs, OSMesa on CPUs).
+
+PyOpenGL fixes its platform the first time it is imported, so a failed EGL attempt cannot
+fall back to OSMesa in the same process. When ``MUJOCO_GL`` is unset we therefore probe each
+backend in a short subprocess, then export the choice (``MUJOCO_GL``/``PYOPENGL_PLATFORM``)
+so worker processes inherit it without probing again. Contexts are created lazily by the
+process that renders: a context made before ``fork`` deadlocks the children.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+
+log = logging.getLogger("memnav.render")
+
+BACKENDS = ("egl", "osmesa", "glfw")
+INSTALL_HINT = (
+    "no OpenGL backend works on this machine. On Debian/Ubuntu install Mesa's EGL "
+    "(apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1) or OSMesa "
+    "(apt-get install libosmesa6); with an NVIDIA GPU, the driver's libEGL_nvidia. Then "
+    "set MUJOCO_GL=egl or MUJOCO_GL=osmesa to skip auto-detection."
+)
+
+_PROBE = """
+import sys
+from memnav.envs.gl import create_context, renderer_string
+ctx = create_context(sys.argv[1], 8, 8)
+print(renderer_string())
+ctx.free()
+"""
+
+
+def _context_class(backend: str):
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    elif backend == "glfw":
+        from mujoco.glfw import GLContext
+    else:
+        raise ValueError(f"MUJOCO_GL={backend!r}: expected one of {BACKENDS}")
+    return GLContext
+
+
+def create_context(backend: str, width: int, height: int):
+    """Creates and makes current a GL context of ``backend`` (PyOpenGL platform set first)."""
+    if backend in ("egl", "osmesa"):
+        current = os.environ.get("PYOPENGL_PLATFORM")
+        if current and current != backend and "OpenGL" in sys.modules:
+            raise RuntimeError(f"PyOpenGL is already initialised for {current!r}; cannot use "
+                               f"MUJOCO_GL={backend!r} in this process")
+        os.environ["PYOPENGL_PLATFORM"] = backend
+    ctx = _context_class(backend)(width, height)
+    ctx.make_current()
+    return ctx
+
+
+def renderer_string() -> str:
+    """The current context's GL_RENDERER, e.g. 'llvmpipe (LLVM 15...)' or an NVIDIA GPU."""
+    from OpenGL import GL
+
+    name = GL.glGetString(GL.GL_RENDERER)
+    version = GL.glGetString(GL.GL_VERSION)
+    return f"{name.decode() if name else '?'} / OpenGL {version.decode() if version else '?'}"
+
+
+def _probe(backend: str, timeout: float = 60.0) -> str | None:
+    env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
+    try:
+        out = subprocess.run([sys.executable, "-c", _PROBE, backend], env=env, timeout=timeout,
+                             capture_output=True, text=True)
+    except subprocess.TimeoutExpired:
+        log.warning("probing MUJOCO_GL=%s timed out after %.0f s", backend, timeout)
+        return None
+    if out.returncode != 0:
+        log.debug("MUJOCO_GL=%s unavailable: %s", backend, out.stderr.strip()[-500:])
+        return None
+    return out.stdout.strip().splitlines()[-1] if out.stdout.strip() else "?"
+
+
+def select_backend() -> str:
+    """The backend this process renders with: ``MUJOCO_GL`` if set, else EGL, else OSMesa."""
+    chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if chosen:
+        if chosen not in BACKENDS:
+            raise ValueError(f"MUJOCO_GL={chosen!r}: expected one of {BACKENDS}")
+        return chosen
+    for backend in ("egl", "osmesa"):
+        name = _probe(backend)
+        if name is not None:
+            log.info("auto-selected MUJOCO_GL=%s (%s)", backend, name)
+            os.environ["MUJOCO_GL"] = backend
+            os.environ["PYOPENGL_PLATFORM"] = backend
+            return backend
+    raise RuntimeError(INSTALL_HINT)

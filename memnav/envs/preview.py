@@ -1,0 +1,108 @@
+"""Preview a house: ``python -m memnav.envs.preview --seed 3 --out DIR``.
+
+Writes ``DIR/house.json`` (the HouseSpec), ``DIR/overhead.png`` (the whole house from above,
+ceiling removed), ``DIR/panoramas.png`` (panorama strips from random free points, one row
+each) and ``DIR/materials.png`` (swatches of the materials the house uses).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from memnav.envs import materials as M
+from memnav.envs.builder import build_model
+from memnav.envs.house import HouseSpec
+from memnav.envs.layout import generate_house
+from memnav.envs.render import CameraConfig, PanoramaRenderer
+
+
+def free_points(spec: HouseSpec, n: int, rng: np.random.Generator, clearance: float = 0.35
+                ) -> list[tuple[float, float, float]]:
+    """Random (x, y, yaw) inside rooms, ``clearance`` metres from walls and furniture."""
+    pts = []
+    for _ in range(200 * n):
+        if len(pts) == n:
+            break
+        room = spec.rooms[int(rng.integers(len(spec.rooms)))]
+        x = rng.uniform(room.x0 + clearance, room.x1 - clearance)
+        y = rng.uniform(room.y0 + clearance, room.y1 - clearance)
+        blocked = False
+        for f in spec.furniture:
+            r = 0.5 * math.hypot(f.size[0], f.size[1]) + clearance
+            if f.kind != "rug" and math.hypot(x - f.x, y - f.y) < r:
+                blocked = True
+                break
+        if not blocked:
+            pts.append((float(x), float(y), float(rng.uniform(-math.pi, math.pi))))
+    return pts
+
+
+def label(img: np.ndarray, text: str) -> np.ndarray:
+    out = img.copy()
+    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1,
+                cv2.LINE_AA)
+    return out
+
+
+def write_preview(spec: HouseSpec, out: Path, n_panoramas: int = 4, seed: int = 0,
+                  camera: CameraConfig | None = None) -> dict[str, Path]:
+    """Renders the preview images of ``spec`` into ``out``; returns the paths written."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"house": out / "house.json", "overhead": out / "overhead.png",
+             "panoramas": out / "panoramas.png", "materials": out / "materials.png"}
+    spec.to_json(paths["house"])
+    model = build_model(spec)
+    with PanoramaRenderer(model, camera) as renderer:
+        overhead = renderer.render_overhead(pixels_per_metre=48)
+        rng = np.random.default_rng(seed)
+        (x0, x1), (y0, y1) = renderer.bounds()
+        rows = []
+        for k, (x, y, yaw) in enumerate(free_points(spec, n_panoramas, rng)):
+            pano = renderer.render(x, y, yaw)
+            rows.append(label(np.concatenate(list(pano), axis=1),
+                              f"#{k} x={x:.1f} y={y:.1f} yaw={math.degrees(yaw):.0f}"))
+            # mark where each strip was taken, with an arrow along view 0
+            u = int((x - x0) / (x1 - x0) * overhead.shape[1])
+            v = int((y1 - y) / (y1 - y0) * overhead.shape[0])
+            tip = (int(u + 18 * math.cos(yaw)), int(v - 18 * math.sin(yaw)))
+            cv2.arrowedLine(overhead, (u, v), tip, (255, 40, 40), 2, cv2.LINE_AA, tipLength=0.4)
+            cv2.putText(overhead, str(k), (u + 4, v + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                        (255, 40, 40), 1, cv2.LINE_AA)
+        gl_name = renderer.gl_renderer
+    cv2.imwrite(str(paths["overhead"]), overhead[..., ::-1])
+    if rows:
+        cv2.imwrite(str(paths["panoramas"]), np.concatenate(rows, axis=0)[..., ::-1])
+    cv2.imwrite(str(paths["materials"]), M.contact_sheet(spec.materials_used(), cols=8)[..., ::-1])
+    logging.getLogger("memnav.preview").info("rendered with %s", gl_name)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--seed", type=int, default=3, help="procedural house seed")
+    src.add_argument("--scene", type=Path, help="a HouseSpec JSON file instead of a seed")
+    p.add_argument("--out", type=Path, default=Path("runs/preview"), help="output directory")
+    p.add_argument("--panoramas", type=int, default=4, help="number of panorama strips")
+    p.add_argument("--size", type=int, default=128, help="pixels per view side")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
+    t0 = time.perf_counter()
+    spec = HouseSpec.load(args.scene) if args.scene else generate_house(args.seed)
+    paths = write_preview(spec, args.out, args.panoramas,
+                          camera=CameraConfig(height=args.size, width=args.size))
+    print(f"house with {len(spec.rooms)} rooms, {len(spec.doors)} doors, "
+          f"{len(spec.furniture)} pieces of furniture ({time.perf_counter() - t0:.1f} s)")
+    for name, path in paths.items():
+        print(f"  {name:10s} {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,298 @@
+"""Panoramic offscreen rendering: ``v`` views side by side, one scene update, one read.
+
+A panorama is ``v`` pinhole views at one position, each with horizontal FOV ``360/v`` so
+they tile the circle: view ``i`` looks at ``yaw - i * 360/v`` (left to right in the strip).
+All views are drawn into viewports of one offscreen buffer and read back with a single
+``mjr_readPixels``; the headlight is moved with each view. The house is static, so the
+MuJoCo scene is updated once per model; only cameras and the nearest lights change.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from memnav.envs import gl
+from memnav.envs.builder import GROUP_CEILING, make_data
+
+_LIGHT_FIELDS = ("ambient", "attenuation", "bulbradius", "castshadow", "cutoff", "diffuse",
+                 "dir", "exponent", "headlight", "id", "intensity", "pos", "range", "softness",
+                 "specular", "texid", "type")
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The agent's panoramic camera."""
+
+    views: int = 4
+    """Number of views tiling 360 degrees."""
+    height: int = 128
+    """Pixels per view, vertically."""
+    width: int = 128
+    """Pixels per view, horizontally."""
+    camera_height: float = 1.25
+    """Camera height above the floor, metres."""
+    shadows: bool = False
+    """Shadow mapping (about 3x slower on CPU)."""
+    max_lights: int = 8
+    """Lights drawn per frame, headlight included (fixed-function OpenGL draws 8): the
+    house lights nearest the camera are kept."""
+    znear: float = 0.03
+    zfar: float = 60.0
+    msaa: int = 0
+    """Multisampling of the offscreen buffer (MuJoCo's offsamples); 0 is fastest on CPU."""
+
+    def __post_init__(self):
+        for name in ("views", "height", "width", "max_lights"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"CameraConfig.{name}: must be >= 1, got {getattr(self, name)!r}")
+        if not 0 < self.znear < self.zfar:
+            raise ValueError(f"CameraConfig: need 0 < znear < zfar, got {self.znear}, {self.zfar}")
+        if self.camera_height <= 0:
+            raise ValueError(f"CameraConfig.camera_height: must be > 0, got {self.camera_height}")
+
+    @property
+    def hfov(self) -> float:
+        """Horizontal field of view of one view, radians."""
+        return 2 * math.pi / self.views
+
+
+class PanoramaRenderer:
+    """Renders uint8 ``(views, H, W, 3)`` panoramas of a MuJoCo model.
+
+    The GL context is created on first use in the calling process (and again after a
+    ``fork``), so a renderer may be built in a parent and used in workers. Call ``close()``
+    (or use it as a context manager) to free GL resources; ``set_model`` switches houses
+    while keeping the context.
+    """
+
+    def __init__(self, model: mujoco.MjModel, config: CameraConfig | None = None,
+                 data: mujoco.MjData | None = None):
+        self.config = config or CameraConfig()
+        self._ctx = None
+        self._pid: int | None = None
+        self._con: mujoco.MjrContext | None = None
+        self._backend: str | None = None
+        self.gl_renderer: str | None = None
+        c = self.config
+        self._buffer = np.empty((c.height, c.views * c.width, 3), np.uint8)
+        self._rects = [mujoco.MjrRect(i * c.width, 0, c.width, c.height) for i in range(c.views)]
+        self._full = mujoco.MjrRect(0, 0, c.views * c.width, c.height)
+        self._set_model(model, data)
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def _set_model(self, model: mujoco.MjModel, data: mujoco.MjData | None) -> None:
+        c = self.config
+        self.model = model
+        self.data = data if data is not None else make_data(model)
+        g = model.vis.global_
+        g.offwidth = max(g.offwidth, c.views * c.width)
+        g.offheight = max(g.offheight, c.height)
+        model.vis.quality.offsamples = c.msaa
+        self.scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 64)
+        self.option = mujoco.MjvOption()
+        self._scene_ready = False
+
+    def set_model(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
+        """Switches to another house, keeping the GL context."""
+        self._free_mjr()
+        self._set_model(model, data)
+
+    def _ensure_context(self) -> None:
+        if self._ctx is not None and self._pid != os.getpid():
+            # Inherited through fork: the parent's context must not be touched here.
+            self._ctx, self._con = None, None
+        if self._ctx is None:
+            self._backend = gl.select_backend()
+            c = self.config
+            self._ctx = gl.create_context(self._backend, c.views * c.width, c.height)
+            self._pid = os.getpid()
+            self.gl_renderer = gl.renderer_string()
+            gl.log.info("rendering with MUJOCO_GL=%s on %s", self._backend, self.gl_renderer)
+        else:
+            self._ctx.make_current()
+        if self._con is None:
+            self._con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
+            self._scene_ready = False
+
+    def _free_mjr(self) -> None:
+        if self._con is not None and self._pid == os.getpid():
+            self._ctx.make_current()
+            self._con.free()
+        self._con = None
+
+    def close(self) -> None:
+        """Frees the MuJoCo render context and the GL context (idempotent)."""
+        if self._ctx is not None and self._pid == os.getpid():
+            self._free_mjr()
+            self._ctx.free()
+        self._ctx, self._con = None, None
+
+    def __enter__(self) -> "PanoramaRenderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: GL libraries may already be gone
+            pass
+
+    @property
+    def backend(self) -> str | None:
+        return self._backend
+
+    # ------------------------------------------------------------------ scene
+
+    def _update_scene(self, option: mujoco.MjvOption | None = None) -> None:
+        cam = mujoco.MjvCamera()
+        mujoco.mjv_defaultFreeCamera(self.model, cam)
+        mujoco.mjv_updateScene(self.model, self.data, option or self.option, None, cam,
+                               mujoco.mjtCatBit.mjCAT_ALL, self.scene)
+        flags = self.scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.config.shadows
+        flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        head = int(self.model.vis.headlight.active)
+        self._head = head
+        self._house_lights = [
+            {f: np.copy(getattr(self.scene.lights[i], f)) for f in _LIGHT_FIELDS}
+            for i in range(head, self.scene.nlight)]
+        self._light_pos = np.array([l["pos"][:2] for l in self._house_lights]).reshape(-1, 2)
+        self._light_set: tuple[int, ...] | None = None
+        self._scene_ready = option is None
+
+    def _cull_lights(self, x: float, y: float) -> None:
+        """Keeps the ``max_lights - headlight`` house lights nearest to (x, y)."""
+        keep = self.config.max_lights - self._head
+        n = len(self._house_lights)
+        if n <= keep:
+            chosen = tuple(range(n))
+        else:
+            d = np.hypot(self._light_pos[:, 0] - x, self._light_pos[:, 1] - y)
+            chosen = tuple(sorted(np.argsort(d, kind="stable")[:keep].tolist()))
+        if chosen == self._light_set:
+            return
+        for slot, idx in enumerate(chosen):
+            dst = self.scene.lights[self._head + slot]
+            for f, v in self._house_lights[idx].items():
+                setattr(dst, f, v)
+        self.scene.nlight = self._head + len(chosen)
+        self._light_set = chosen
+
+    def _set_view(self, pos: np.ndarray, yaw: float) -> None:
+        c = self.config
+        fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        half_w = c.znear * math.tan(c.hfov / 2)
+        half_h = half_w * c.height / c.width
+        for cam in self.scene.camera:
+            cam.pos[:] = pos
+            cam.forward[:] = fwd
+            cam.up[:] = (0.0, 0.0, 1.0)
+            cam.orthographic = 0
+            cam.frustum_near, cam.frustum_far = c.znear, c.zfar
+            cam.frustum_center = 0.0
+            cam.frustum_width = half_w
+            cam.frustum_top, cam.frustum_bottom = half_h, -half_h
+        if self._head:
+            head = self.scene.lights[0]
+            head.pos[:] = pos
+            head.dir[:] = fwd
+
+    def _prepare(self, x: float, y: float) -> np.ndarray:
+        self._ensure_context()
+        if not self._scene_ready:
+            self._update_scene()
+        self._cull_lights(x, y)
+        return np.array([x, y, self.config.camera_height], np.float64)
+
+    def view_yaws(self, yaw: float) -> np.ndarray:
+        """Yaw of each view for agent heading ``yaw`` (view 0 looks straight ahead)."""
+        return yaw - np.arange(self.config.views) * self.config.hfov
+
+    # ------------------------------------------------------------------ rendering
+
+    def render(self, x: float, y: float, yaw: float, out: np.ndarray | None = None) -> np.ndarray:
+        """The panorama at (x, y) facing ``yaw`` (radians): uint8 ``(v, H, W, 3)``."""
+        pos = self._prepare(x, y)
+        for rect, view_yaw in zip(self._rects, self.view_yaws(yaw)):
+            self._set_view(pos, float(view_yaw))
+            mujoco.mjr_render(rect, self.scene, self._con)
+        mujoco.mjr_readPixels(self._buffer, None, self._full, self._con)
+        return self._unpack(self._buffer, out)
+
+    def render_per_view(self, x: float, y: float, yaw: float) -> np.ndarray:
+        """Reference path: each view rendered and read on its own (slower, for tests)."""
+        pos = self._prepare(x, y)
+        c = self.config
+        views = np.empty((c.views, c.height, c.width, 3), np.uint8)
+        one = mujoco.MjrRect(0, 0, c.width, c.height)
+        for i, view_yaw in enumerate(self.view_yaws(yaw)):
+            self._set_view(pos, float(view_yaw))
+            mujoco.mjr_render(one, self.scene, self._con)
+            mujoco.mjr_readPixels(views[i], None, one, self._con)
+            views[i] = views[i][::-1]
+        return views
+
+    def _unpack(self, buf: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+        c = self.config
+        pano = buf[::-1].reshape(c.height, c.views, c.width, 3).transpose(1, 0, 2, 3)
+        if out is None:
+            return np.ascontiguousarray(pano)
+        np.copyto(out, pano)
+        return out
+
+    def render_overhead(self, pixels_per_metre: float = 40.0, max_size: int = 2048,
+                        show_ceiling: bool = False) -> np.ndarray:
+        """An orthographic top-down image of the whole house (RGB, north up)."""
+        self._ensure_context()
+        xs, ys = self.bounds()
+        w_m, h_m = xs[1] - xs[0], ys[1] - ys[0]
+        scale = min(pixels_per_metre, max_size / max(w_m, h_m))
+        w_px, h_px = int(math.ceil(w_m * scale)), int(math.ceil(h_m * scale))
+        mujoco.mjr_resizeOffscreen(max(w_px, self.model.vis.global_.offwidth),
+                                   max(h_px, self.model.vis.global_.offheight), self._con)
+        option = mujoco.MjvOption()
+        option.geomgroup[GROUP_CEILING] = int(show_ceiling)
+        self._update_scene(option)
+        self.scene.nlight = self._head  # overhead: headlight only, even illumination
+        top = float(self.model.stat.center[2] + 2 * self.model.stat.extent)
+        for cam in self.scene.camera:
+            cam.pos[:] = (0.5 * (xs[0] + xs[1]), 0.5 * (ys[0] + ys[1]), top)
+            cam.forward[:] = (0.0, 0.0, -1.0)
+            cam.up[:] = (0.0, 1.0, 0.0)
+            cam.orthographic = 1
+            cam.frustum_near, cam.frustum_far = 0.01, top + 1.0
+            cam.frustum_center = 0.0
+            cam.frustum_width = w_m / 2
+            cam.frustum_top, cam.frustum_bottom = h_m / 2, -h_m / 2
+        if self._head:
+            self.scene.lights[0].pos[:] = self.scene.camera[0].pos
+            self.scene.lights[0].dir[:] = (0.0, 0.0, -1.0)
+        rect = mujoco.MjrRect(0, 0, w_px, h_px)
+        img = np.empty((h_px, w_px, 3), np.uint8)
+        mujoco.mjr_render(rect, self.scene, self._con)
+        mujoco.mjr_readPixels(img, None, rect, self._con)
+        self._scene_ready = False  # the next panorama restores the normal scene
+        return img[::-1].copy()
+
+    def bounds(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """World x/y extent of all geoms, from their local bounding boxes."""
+        m, d = self.model, self.data
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        pts = []
+        for i in range(m.ngeom):
+            centre, half = m.geom_aabb[i, :3], m.geom_aabb[i, 3:]
+            local = centre + signs * half
+            pts.append(d.geom_xpos[i] + local @ d.geom_xmat[i].reshape(3, 3).T)
+        pts = np.concatenate(pts)[:, :2]
+        lo, hi = pts.min(0), pts.max(0)
+        return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))
