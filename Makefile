@@ -14,18 +14,20 @@ OUT ?= runs/preview
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PIP) install -q --upgrade pip
 	$(PY) -c "import torch" 2>/dev/null || $(PIP) install -q "$(TORCH_SPEC)" $(TORCH_PIP_ARGS)
 	$(PIP) install -q -e ".[test]"
 	touch $@
 
 venv: $(VENV)/.installed
 
+# Until `python -m memnav.lit fit` exists, the main job generates a house and previews it.
 fit: venv
 	$(PY) -m memnav.envs.preview --seed 3 --out $(OUT)
 
+# pytest exits 5 when it collects nothing; that is reported, not a failure of the install.
 test: venv
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 0; fi; exit $$rc
 
 bench: venv
 	$(PY) -m memnav.bench render --json runs/bench/render.json

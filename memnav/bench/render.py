@@ -96,6 +96,17 @@ def new_house_latency(renderer: PanoramaRenderer, seeds: list[int]) -> dict[str,
             "new_house_max_s": max(total)}
 
 
+def peak_rss_mb() -> float:
+    """This process's peak resident memory (VmHWM; ru_maxrss survives exec on Linux)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def _worker(seed: int, cam: CameraConfig, seconds: float, start, queue) -> None:
     spec = generate_house(seed)
     poses = _poses(seed)
@@ -103,7 +114,7 @@ def _worker(seed: int, cam: CameraConfig, seconds: float, start, queue) -> None:
         r.render(*poses[0])
         start.wait()
         rate = _timed(lambda p: r.render(*p), poses, seconds)
-        queue.put((rate, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0))
+        queue.put((rate, peak_rss_mb()))
 
 
 def multi_process(seed: int, cam: CameraConfig, workers: int, seconds: float
@@ -155,7 +166,7 @@ def run(args) -> dict:
     }
     result["ratio"] = result["panoramas_per_s"] / result["floor_panoramas_per_s"]
     ours.close()
-    result["bench_process_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    result["bench_process_rss_mb"] = peak_rss_mb()
     workers = {n: multi_process(args.seed, cam, n, args.seconds * 2)
                for n in sorted(set(args.workers) | {1})}
     result["workers"] = {str(n): rate for n, (rate, _) in workers.items()}

@@ -24,6 +24,16 @@ INSTALL_HINT = (
     "set MUJOCO_GL=egl or MUJOCO_GL=osmesa to skip auto-detection."
 )
 
+# Processes that created a GL context; inherited through fork, so a child can tell.
+_CONTEXT_PIDS: set[int] = set()
+
+FORK_ERROR = (
+    "this process was forked from process {parent}, which had already created an OpenGL "
+    "context; EGL/Mesa state does not survive fork and rendering here would hang. Create "
+    "renderers only in the worker processes (memnav's vector env does), or use the "
+    "'spawn' start method."
+)
+
 _PROBE = """
 import sys
 from memnav.envs.gl import create_context, renderer_string
@@ -46,7 +56,14 @@ def _context_class(backend: str):
 
 
 def create_context(backend: str, width: int, height: int):
-    """Creates and makes current a GL context of ``backend`` (PyOpenGL platform set first)."""
+    """Creates and makes current a GL context of ``backend`` (PyOpenGL platform set first).
+
+    Raises ``RuntimeError`` in a process forked after its parent made a context, instead of
+    the deadlock that would follow.
+    """
+    inherited = _CONTEXT_PIDS - {os.getpid()}
+    if inherited:
+        raise RuntimeError(FORK_ERROR.format(parent=min(inherited)))
     if backend in ("egl", "osmesa"):
         current = os.environ.get("PYOPENGL_PLATFORM")
         if current and current != backend and "OpenGL" in sys.modules:
@@ -55,6 +72,7 @@ def create_context(backend: str, width: int, height: int):
         os.environ["PYOPENGL_PLATFORM"] = backend
     ctx = _context_class(backend)(width, height)
     ctx.make_current()
+    _CONTEXT_PIDS.add(os.getpid())
     return ctx
 
 

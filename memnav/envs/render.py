@@ -290,8 +290,12 @@ class PanoramaRenderer:
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
         pts = []
         for i in range(m.ngeom):
-            centre, half = m.geom_aabb[i, :3], m.geom_aabb[i, 3:]
-            local = centre + signs * half
+            mesh = m.geom_dataid[i] if m.geom_type[i] == mujoco.mjtGeom.mjGEOM_MESH else -1
+            if mesh >= 0:  # exact: mesh vertices (the aabb lives in the inertia frame)
+                adr, num = m.mesh_vertadr[mesh], m.mesh_vertnum[mesh]
+                local = m.mesh_vert[adr:adr + num]
+            else:
+                local = m.geom_aabb[i, :3] + signs * m.geom_aabb[i, 3:]
             pts.append(d.geom_xpos[i] + local @ d.geom_xmat[i].reshape(3, 3).T)
         pts = np.concatenate(pts)[:, :2]
         lo, hi = pts.min(0), pts.max(0)
