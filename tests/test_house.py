@@ -45,6 +45,8 @@ def test_generated_house_respects_config(seed):
         assert cfg.door_width[0] - 1e-6 <= dr.width <= cfg.door_width[1] + 1e-6
     assert is_connected(len(s.rooms), s.doors)
     assert len(s.lights) == len(s.rooms)
+    for r in s.rooms:
+        assert r.floor_material.rsplit("_", 1)[0] != r.wall_material.rsplit("_", 1)[0]
     assert all(len(v) == 3 for v in (s.lights[0].pos, s.lights[0].diffuse))
 
 

@@ -17,12 +17,14 @@ import os
 import platform
 import resource
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from memnav.envs import materials as M
 from memnav.envs.builder import build_model, make_data
 from memnav.envs.layout import generate_house
 from memnav.envs.preview import free_points
@@ -91,7 +93,22 @@ def new_house_latency(renderer: PanoramaRenderer, seeds: list[int]) -> dict[str,
         comp.append(t2 - t1)
         first.append(t3 - t2)
     total = [a + b + c for a, b, c in zip(gen, comp, first)]
-    return {"generate_s": statistics.median(gen), "compile_s": statistics.median(comp),
+    # and once with an empty material cache: every texture generated from scratch
+    saved = os.environ.get("MEMNAV_CACHE")
+    with tempfile.TemporaryDirectory() as empty:
+        os.environ["MEMNAV_CACHE"] = empty
+        M.texture.cache_clear()
+        t0 = time.perf_counter()
+        spec = generate_house(seeds[-1] + 1)
+        renderer.set_model(build_model(spec))
+        renderer.render(*spec.rooms[0].centre, 0.0)
+        cold = time.perf_counter() - t0
+    M.texture.cache_clear()
+    if saved is None:
+        os.environ.pop("MEMNAV_CACHE")
+    else:
+        os.environ["MEMNAV_CACHE"] = saved
+    return {"new_house_cold_cache_s": cold,"generate_s": statistics.median(gen), "compile_s": statistics.median(comp),
             "first_render_s": statistics.median(first), "new_house_s": statistics.median(total),
             "new_house_max_s": max(total)}
 
@@ -191,6 +208,7 @@ def _print(r: dict) -> None:
         ("new house: generate + compile + render", f"{r['new_house_s'] * 1000:.0f} ms "
          f"(gen {r['generate_s'] * 1000:.0f}, compile {r['compile_s'] * 1000:.0f}, "
          f"render {r['first_render_s'] * 1000:.0f}; max {r['new_house_max_s'] * 1000:.0f})"),
+        ("new house with an empty material cache", f"{r['new_house_cold_cache_s'] * 1000:.0f} ms"),
         ("cold start (context + first panorama)", f"{r['cold_start_s']:.2f} s"),
         ("peak RSS of one renderer process", f"{r['rss_mb']:.0f} MB"),
     ] + [(f"{n} worker process(es), total panoramas/s", f"{v:.1f}")

@@ -438,10 +438,12 @@ def generate_house(seed: int, config: HouseConfig | None = None) -> HouseSpec:
     rooms: list[Room] = []
     used_walls: set[str] = set()
     for rect, typ in zip(rects, types):
-        wall = _pick(rng, WALLS[typ], avoid=used_walls)
+        floor = _pick(rng, FLOORS[typ])
+        # neighbouring rooms differ in wallpaper, and no room has the same floor and walls
+        wall = _pick(rng, WALLS[typ], avoid=used_walls | {floor.rsplit("_", 1)[0]})
         used_walls.add(wall.rsplit("_", 1)[0])
         rooms.append(Room(type=typ, x0=rect[0], y0=rect[1], x1=rect[2], y1=rect[3],
-                          floor_material=_pick(rng, FLOORS[typ]), wall_material=wall))
+                          floor_material=floor, wall_material=wall))
     doors = _doors(rng, cfg, rooms, t)
     if not is_connected(len(rooms), doors):  # cannot happen with a tiling, but never ship it
         raise RuntimeError(f"seed {seed}: generated rooms are not connected by doors")
