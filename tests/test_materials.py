@@ -24,7 +24,7 @@ def test_every_family_generates_a_valid_textured_image(family):
 
 def test_textures_tile_without_seams():
     # opposite edges of a tileable texture match about as well as neighbouring rows
-    for family in ("plaster", "concrete", "carpet", "marble"):
+    for family in ("plaster", "concrete", "carpet", "marble", "tiles_hex", "stone_wall"):
         img = M.generate(M.material_name(family, 2)).astype(float)
         seam = np.abs(img[0] - img[-1]).mean()
         inner = np.abs(img[100] - img[101]).mean()

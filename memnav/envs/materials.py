@@ -15,14 +15,14 @@ import zlib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable
 
 import cv2
 import numpy as np
 
 TEX_SIZE = 256
 VARIANTS = 12
-CACHE_VERSION = "v1"
+CACHE_VERSION = "v2"
 
 Generator = Callable[[np.random.Generator], np.ndarray]
 
@@ -108,6 +108,21 @@ def _lines(coord: np.ndarray, count: int, width: float) -> np.ndarray:
     return ((f < width) | (f > 1.0 - width)).astype(np.float32)
 
 
+def _cells(distances: Iterable[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Voronoi cells from per-site distance maps: (nearest site index, distance to the
+    cell border as second-nearest minus nearest)."""
+    d1 = d2 = idx = None
+    for k, d in enumerate(distances):
+        if d1 is None:
+            d1, d2, idx = d, np.full(d.shape, np.inf), np.zeros(d.shape, int)
+            continue
+        closer = d < d1
+        d2 = np.where(closer, d1, np.minimum(d2, d))
+        idx = np.where(closer, k, idx)
+        d1 = np.minimum(d1, d)
+    return idx, d2 - d1
+
+
 def _grain(rng: np.random.Generator, along_x: bool = True) -> np.ndarray:
     """Wood grain: noise stretched along the fibre direction plus fine streaks."""
     n = _noise(rng, 4)
@@ -191,24 +206,15 @@ def tiles_checker(rng):
 
 def tiles_hex(rng):
     colour, grout_c = _any_hue(rng, (0.0, 0.5), (0.5, 0.95)), _neutral(rng) * 0.7
-    n = 6
+    cols, rows = 7, 8  # rows even: the offset lattice repeats; 7/8 ~ sqrt(3)/2, near regular
     u, v = _coords()
-    x, y = u * n, v * n * 2 / np.sqrt(3)  # periodic hex lattice over the tile
-    centres = []
-    for i in range(-1, n + 2):
-        for j in range(-1, int(n * 2 / np.sqrt(3)) + 2):
-            centres.append((i + 0.5 * (j % 2), j * np.sqrt(3) / 2 * 2 / np.sqrt(3)))
-    d1 = np.full(u.shape, np.inf, np.float32)
-    d2 = np.full(u.shape, np.inf, np.float32)
-    idx = np.zeros(u.shape, int)
-    for k, (cx, cy) in enumerate(centres):
-        d = np.hypot(x - cx, (y - cy) * np.sqrt(3) / 2)
-        closer = d < d1
-        d2 = np.where(closer, d1, np.minimum(d2, d))
-        idx = np.where(closer, k, idx)
-        d1 = np.minimum(d1, d)
-    grout = (d2 - d1 < 0.06).astype(np.float32)
-    tone = rng.uniform(0.85, 1.1, len(centres))[idx]
+    x, y = u * cols, v * rows
+    sites = [(i, j) for i in range(-1, cols + 2) for j in range(-1, rows + 2)]
+    centres = [(i + 0.5 * (j % 2), j) for i, j in sites]
+    idx, edge = _cells(np.hypot(x - cx, (y - cy) * cols / rows) for cx, cy in centres)
+    grout = (edge < 0.08).astype(np.float32)
+    wrapped = np.array([(i % cols) * rows + (j % rows) for i, j in sites])  # seamless tones
+    tone = rng.uniform(0.85, 1.1, cols * rows)[wrapped[idx]]
     img = colour[None, None] * tone[..., None]
     return img * (1 - grout[..., None]) + grout_c * grout[..., None]
 
@@ -432,18 +438,13 @@ def stone_wall(rng):
     colour = _hsv(rng, (0.05, 0.15), (0.05, 0.25), (0.4, 0.75))
     pts = rng.random((40, 2)) * TEX_SIZE
     u, v = np.meshgrid(np.arange(TEX_SIZE), np.arange(TEX_SIZE))
-    d1 = np.full(u.shape, np.inf)
-    d2 = np.full(u.shape, np.inf)
-    idx = np.zeros(u.shape, int)
-    for k, (px, py) in enumerate(pts):  # periodic Voronoi cells
+
+    def wrapped(px: float, py: float) -> np.ndarray:  # distance on the torus: tiles seamlessly
         dx = np.minimum(np.abs(u - px), TEX_SIZE - np.abs(u - px))
-        dy = np.minimum(np.abs(v - py), TEX_SIZE - np.abs(v - py))
-        d = np.hypot(dx, dy)
-        closer = d < d1
-        d2 = np.where(closer, d1, np.minimum(d2, d))
-        idx = np.where(closer, k, idx)
-        d1 = np.minimum(d1, d)
-    mortar = (d2 - d1 < 3).astype(np.float32)
+        return np.hypot(dx, np.minimum(np.abs(v - py), TEX_SIZE - np.abs(v - py)))
+
+    idx, edge = _cells(wrapped(px, py) for px, py in pts)
+    mortar = (edge < 3).astype(np.float32)
     tone = rng.uniform(0.7, 1.2, len(pts))[idx]
     img = _shade(colour, _fbm(rng), 0.15) * tone[..., None]
     return img * (1 - 0.6 * mortar[..., None])
