@@ -323,42 +323,45 @@ def _furnish(rng: np.random.Generator, cfg: HouseConfig, spec_rooms: list[Room],
         raster = _RoomRaster(room, inset, cfg.agent_radius, door_pts)
         free = raster.free
         placed: list[Rect] = []
-        lo_x, lo_y, hi_x, hi_y = room.x0 + inset, room.y0 + inset, room.x1 - inset, room.y1 - inset
+        box = (room.x0 + inset, room.y0 + inset, room.x1 - inset, room.y1 - inset)
         for slot in F.CATALOGUE[room.type]:
             if rng.random() >= slot.prob * cfg.furniture:
                 continue
             w, d = _snap(_uniform(rng, slot.w)), _snap(_uniform(rng, slot.d))
             h = round(_uniform(rng, slot.h), 3)
-            for _attempt in range(12):
-                pose = _sample_pose(rng, slot.place, w, d, (lo_x, lo_y, hi_x, hi_y))
-                if pose is None:
-                    break
-                x, y, yaw = pose
-                rect = _footprint(x, y, yaw, w, d)
-                if rect[0] < lo_x - 1e-6 or rect[1] < lo_y - 1e-6 or rect[2] > hi_x + 1e-6 \
-                        or rect[3] > hi_y + 1e-6:
-                    continue
-                if slot.kind in F.NON_BLOCKING:
-                    ok = not any(_overlaps(rect, k) for k in keep_out)
-                    if ok:
-                        break
-                    continue
-                if any(_overlaps(rect, k) for k in keep_out) or any(
-                        _overlaps(rect, p, 0.08) for p in placed):
-                    continue
-                trial = raster.blocked(rect) & free
-                if raster.still_traversable(trial):
-                    free = trial
-                    placed.append(rect)
-                    break
-            else:
+            found = _place(rng, slot, w, d, box, keep_out, placed, raster, free)
+            if found is None:
                 continue
-            if pose is None:
-                continue
+            (x, y, yaw), rect, free = found
+            if slot.kind not in F.NON_BLOCKING:
+                placed.append(rect)
             mats = [_pick(rng, [fam]) for fam in slot.materials]
             items.append(Furniture(kind=slot.kind, room=ri, x=round(x, 4), y=round(y, 4),
                                    yaw=round(yaw, 6), size=[w, d, h], materials=mats))
     return items
+
+
+def _place(rng: np.random.Generator, slot: F.Slot, w: float, d: float, box: Rect,
+           keep_out: list[Rect], placed: list[Rect], raster: _RoomRaster, free: np.ndarray
+           ) -> tuple[tuple[float, float, float], Rect, np.ndarray] | None:
+    """Tries a few poses for one piece: inside the room, clear of door zones and other
+    pieces, and leaving the room traversable. Returns (pose, footprint, free raster)."""
+    for _ in range(12):
+        pose = _sample_pose(rng, slot.place, w, d, box)
+        if pose is None:
+            continue
+        rect = _footprint(*pose, w, d)
+        if rect[0] < box[0] - 1e-6 or rect[1] < box[1] - 1e-6 or rect[2] > box[2] + 1e-6 \
+                or rect[3] > box[3] + 1e-6 or any(_overlaps(rect, k) for k in keep_out):
+            continue
+        if slot.kind in F.NON_BLOCKING:  # rugs may lie under other furniture
+            return pose, rect, free
+        if any(_overlaps(rect, p, 0.08) for p in placed):
+            continue
+        trial = raster.blocked(rect) & free
+        if raster.still_traversable(trial):
+            return pose, rect, trial
+    return None
 
 
 def _sample_pose(rng: np.random.Generator, place: str, w: float, d: float, box: Rect
