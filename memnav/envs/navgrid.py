@@ -1,0 +1,192 @@
+"""Navigation grid: occupancy from the compiled MuJoCo model, geodesic distance by FMM.
+
+The raster is built from geometry (``MjModel`` + ``MjData``), not from a HouseSpec, so any
+scene that compiles — procedural, MJCF or imported meshes — gets a grid. Every geom whose
+z-extent meets the agent's height band is projected onto the floor plane; the free space is
+then eroded by the agent radius and the largest connected island is kept for sampling.
+Geodesic distances come from scikit-fmm's fast marching on that island.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import mujoco
+import numpy as np
+import skfmm
+from scipy import ndimage
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """How geometry becomes a navigation raster."""
+
+    resolution: float = 0.05
+    """Cell size in metres."""
+    agent_radius: float = 0.18
+    """Free cells are at least this far from any obstacle."""
+    height_band: tuple[float, float] = (0.1, 1.5)
+    """Geometry between these heights (metres above the floor) blocks the agent."""
+
+    def __post_init__(self):
+        if self.resolution <= 0 or self.agent_radius < 0:
+            raise ValueError(f"GridConfig: resolution must be > 0 and agent_radius >= 0, got "
+                             f"{self.resolution}, {self.agent_radius}")
+        if not self.height_band[0] < self.height_band[1]:
+            raise ValueError(f"GridConfig.height_band: need lo < hi, got {self.height_band}")
+
+
+_SEGMENTS = 24  # polygon sides for round primitives
+
+
+def _local_outline(model: mujoco.MjModel, g: int) -> np.ndarray | None:
+    """Points of geom ``g`` in its local frame whose hull bounds it (None: skip)."""
+    size = model.geom_size[g]
+    kind = model.geom_type[g]
+    ang = np.linspace(0, 2 * np.pi, _SEGMENTS, endpoint=False)
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * size
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER or kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        r, h = size[0], size[1] + (size[0] if kind == mujoco.mjtGeom.mjGEOM_CAPSULE else 0)
+        ring = np.stack([r * np.cos(ang), r * np.sin(ang)], 1)
+        return np.concatenate([np.c_[ring, np.full(len(ring), z)] for z in (-h, h)])
+    if kind in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
+        rx, ry, rz = (size[0],) * 3 if kind == mujoco.mjtGeom.mjGEOM_SPHERE else size
+        ring = np.stack([rx * np.cos(ang), ry * np.sin(ang)], 1)
+        return np.concatenate([np.c_[ring, np.full(len(ring), z)] for z in (-rz, 0.0, rz)])
+    return None  # planes, height fields: floors, never obstacles here
+
+
+class NavGrid:
+    """A boolean navigability raster with world <-> cell conversion and geodesics.
+
+    ``free[i, j]`` is cell row ``i`` (y), column ``j`` (x); cell centres sit at
+    ``origin + (j + 0.5, i + 0.5) * resolution``. ``island`` is the largest connected
+    free component not connected to the raster's border (the outdoors), where episodes are
+    sampled; ``enclosed_only=False`` lets open scenes (no outer walls) use outdoor space.
+    """
+
+    def __init__(self, occupied: np.ndarray, origin: tuple[float, float], config: GridConfig,
+                 enclosed_only: bool = True):
+        self.config = config
+        self.res = config.resolution
+        self.origin = np.asarray(origin, float)
+        self.occupied = occupied
+        r = config.agent_radius / self.res
+        k = int(math.ceil(r))
+        yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
+        disk = (xx ** 2 + yy ** 2) <= r * r
+        self.free = ~ndimage.binary_dilation(occupied, structure=disk) if k else ~occupied
+        labels, n = ndimage.label(self.free)
+        sizes = np.bincount(labels.ravel(), minlength=n + 1)
+        sizes[0] = 0
+        # space connected to the raster's border is outside the building: never sampled,
+        # unless the scene is open everywhere (no enclosing walls at all)
+        border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+        inner = sizes.copy()
+        inner[border] = 0
+        if enclosed_only or inner.any():
+            sizes = inner
+        if not sizes.any():
+            raise ValueError("scene has no navigable area inside it at this height band and "
+                             f"agent radius {config.agent_radius} m")
+        self.island = labels == int(sizes.argmax())
+
+    # ------------------------------------------------------------------ construction
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel, data: mujoco.MjData,
+                   config: GridConfig | None = None, floor_z: float = 0.0,
+                   enclosed_only: bool = True) -> "NavGrid":
+        """Rasterises every geom meeting the height band (world poses from ``data``)."""
+        cfg = config or GridConfig()
+        z_lo, z_hi = floor_z + cfg.height_band[0], floor_z + cfg.height_band[1]
+        hulls, segments = [], []
+        for g in range(model.ngeom):
+            pos, rot = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+            if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+                tris = _mesh_triangles(model, int(model.geom_dataid[g])) @ rot.T + pos
+                for tri in _band_triangles(tris, z_lo, z_hi):
+                    segments.append(tri[:, :2])
+                continue
+            local = _local_outline(model, g)
+            if local is None:
+                continue
+            world = local @ rot.T + pos
+            if world[:, 2].max() < z_lo or world[:, 2].min() > z_hi:
+                continue
+            hulls.append(world[:, :2])
+        pts = np.concatenate(hulls + segments) if hulls or segments else np.zeros((1, 2))
+        margin = cfg.agent_radius + 2 * cfg.resolution
+        lo = pts.min(0) - margin
+        hi = pts.max(0) + margin
+        shape = tuple(int(math.ceil(v / cfg.resolution)) for v in (hi - lo)[::-1])
+        occ = np.zeros(shape, np.uint8)
+        scale = (1 << 4) / cfg.resolution  # cv2 sub-pixel drawing, 4 fractional bits
+
+        def px(p: np.ndarray) -> np.ndarray:
+            return np.round((p - lo) * scale - 0.5 * (1 << 4)).astype(np.int32)
+
+        for h in hulls:
+            cv2.fillConvexPoly(occ, cv2.convexHull(px(h)), 1, lineType=cv2.LINE_8, shift=4)
+        for tri in segments:  # vertical faces project to lines: draw outline and fill
+            poly = px(tri).reshape(-1, 1, 2)
+            cv2.fillPoly(occ, [poly], 1, lineType=cv2.LINE_8, shift=4)
+            cv2.polylines(occ, [poly], True, 1, lineType=cv2.LINE_8, shift=4)
+        return cls(occ.astype(bool), (float(lo[0]), float(lo[1])), cfg, enclosed_only)
+
+    # ------------------------------------------------------------------ coordinates
+
+    def to_cell(self, x: float, y: float) -> tuple[int, int]:
+        j = int(math.floor((x - self.origin[0]) / self.res))
+        i = int(math.floor((y - self.origin[1]) / self.res))
+        return i, j
+
+    def to_world(self, i: int, j: int) -> tuple[float, float]:
+        return (float(self.origin[0] + (j + 0.5) * self.res),
+                float(self.origin[1] + (i + 0.5) * self.res))
+
+    def inside(self, i: int, j: int) -> bool:
+        return 0 <= i < self.free.shape[0] and 0 <= j < self.free.shape[1]
+
+    def is_navigable(self, x: float, y: float) -> bool:
+        """Whether (x, y) lies in a cell of the sampling island."""
+        i, j = self.to_cell(x, y)
+        return self.inside(i, j) and bool(self.island[i, j])
+
+    # ------------------------------------------------------------------ geodesics
+
+    def distance_field(self, x: float, y: float) -> np.ma.MaskedArray:
+        """Geodesic distance (metres) from (x, y) to every island cell; masked elsewhere."""
+        i, j = self.to_cell(x, y)
+        if not (self.inside(i, j) and self.island[i, j]):
+            raise ValueError(f"point ({x:.3f}, {y:.3f}) is not on the navigable island")
+        phi = np.ones(self.free.shape)
+        phi[i, j] = -1.0
+        phi = np.ma.MaskedArray(phi, mask=~self.island)
+        field = skfmm.distance(phi, dx=self.res, order=2)
+        # skfmm measures from the zero level set half a cell around the seed
+        return field + 0.5 * self.res
+
+    def geodesic(self, a: tuple[float, float], b: tuple[float, float]) -> float:
+        """Geodesic distance between two points on the island (inf if unreachable)."""
+        field = self.distance_field(*a)
+        i, j = self.to_cell(*b)
+        if not self.inside(i, j) or field.mask[i, j]:
+            return math.inf
+        return float(field[i, j])
+
+
+def _mesh_triangles(model: mujoco.MjModel, mesh: int) -> np.ndarray:
+    vadr, fadr = model.mesh_vertadr[mesh], model.mesh_faceadr[mesh]
+    verts = model.mesh_vert[vadr:vadr + model.mesh_vertnum[mesh]]
+    faces = model.mesh_face[fadr:fadr + model.mesh_facenum[mesh]]
+    return verts[faces]  # (F, 3, 3) in the geom frame
+
+
+def _band_triangles(tris: np.ndarray, z_lo: float, z_hi: float) -> np.ndarray:
+    """Triangles whose z-range meets [z_lo, z_hi]."""
+    z = tris[:, :, 2]
+    return tris[(z.max(1) >= z_lo) & (z.min(1) <= z_hi)]
