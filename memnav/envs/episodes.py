@@ -1,0 +1,340 @@
+"""ImageNav episodes: sampling by geodesic distance, scene splits, and the dataset format.
+
+On disk an episode follows the public image-goal-nav-dataset (Habitat) layout: a JSON list of
+``{"episode_id", "scene_id", "start_position", "start_rotation", "info": {"geodesic_distance",
+"difficulty"}, "goals": [{"position", "radius", "rotation"}], "shortest_paths",
+"start_room"}``, optionally wrapped as ``{"episodes": [...]}`` (Habitat's wrapper), gzipped
+when the name ends in ``.gz``.
+
+Frames: memnav works in MuJoCo's z-up frame (x east, y north, z up; yaw CCW from +x).
+Habitat is y-up with agents looking down -z. Positions map as ``(x_h, y_h, z_h) =
+(x, z, -y)`` (a proper rotation), so the floor is ``y_h = 0``. A Habitat heading is a
+rotation by ``theta`` about +y_h stored as quaternion ``[x, y, z, w] = [0, sin(theta/2), 0,
+cos(theta/2)]``; its forward vector ``(-sin theta, 0, -cos theta)`` is ``(cos yaw, sin yaw)``
+in MuJoCo, hence ``yaw = theta + pi/2``.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from memnav.envs.navgrid import NavGrid
+
+DIFFICULTIES: dict[str, tuple[float, float]] = {
+    "easy": (1.5, 3.0), "medium": (3.0, 5.0), "hard": (5.0, 10.0), "extra": (10.0, 15.0)}
+FORMATS = ("imagenav", "habitat")
+
+
+@dataclass
+class Episode:
+    """One start/goal pair in memnav's frame; ``geodesic_distance`` in metres."""
+
+    episode_id: str
+    scene_id: str
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    geodesic_distance: float
+    difficulty: str
+    goal_radius: float = 1.0
+    shortest_path: list[tuple[float, float]] | None = None
+    start_room: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------- frames
+
+
+def to_habitat_position(x: float, y: float, z: float = 0.0) -> list[float]:
+    return [float(x), float(z), float(-y)]
+
+
+def from_habitat_position(p: list[float]) -> tuple[float, float, float]:
+    return float(p[0]), float(-p[2]), float(p[1])
+
+
+def yaw_to_habitat_rotation(yaw: float) -> list[float]:
+    theta = yaw - math.pi / 2
+    return [0.0, math.sin(theta / 2), 0.0, math.cos(theta / 2)]
+
+
+def habitat_rotation_to_yaw(q: list[float]) -> float:
+    qx, qy, qz, qw = (float(v) for v in q)
+    if abs(qx) > 1e-3 or abs(qz) > 1e-3:
+        raise ValueError(f"rotation {q!r} is not about the up axis")
+    theta = 2 * math.atan2(qy, qw)
+    return (theta + math.pi / 2 + math.pi) % (2 * math.pi) - math.pi
+
+
+# ----------------------------------------------------------------------------- scenes
+
+
+@dataclass(frozen=True)
+class SceneSplits:
+    """Disjoint procedural house seeds per split (Gibson's standard split is 72 / 14)."""
+
+    train: int = 72
+    val: int = 14
+    test: int = 14
+    base_seed: int = 0
+    """Train seeds start here; val and test follow in disjoint blocks."""
+
+    def seeds(self, split: str) -> list[int]:
+        counts = {"train": self.train, "val": self.val, "test": self.test}
+        if split not in counts:
+            raise ValueError(f"split: expected one of {sorted(counts)}, got {split!r}")
+        start = self.base_seed + {"train": 0, "val": 100_000, "test": 200_000}[split]
+        return list(range(start, start + counts[split]))
+
+    def scene_ids(self, split: str) -> list[str]:
+        return [procedural_scene_id(s) for s in self.seeds(split)]
+
+
+def procedural_scene_id(seed: int) -> str:
+    return f"house_{seed:06d}"
+
+
+_PROCEDURAL = re.compile(r"^house_(\d+)$")
+
+
+def load_scene(scene_id: str):
+    """A scene id -> HouseSpec: ``house_<seed>`` (procedural) or a path to a house JSON."""
+    from memnav.envs.house import HouseSpec
+    from memnav.envs.layout import generate_house
+
+    m = _PROCEDURAL.match(scene_id)
+    if m:
+        return generate_house(int(m.group(1)))
+    path = Path(scene_id)
+    if path.suffix == ".json" and path.exists():
+        return HouseSpec.load(path)
+    raise ValueError(f"unknown scene id {scene_id!r}: expected 'house_<seed>' or a path to a "
+                     f"house JSON file")
+
+
+# ----------------------------------------------------------------------------- sampling
+
+
+def _shortest_path(field: np.ma.MaskedArray, grid: NavGrid, cell: tuple[int, int],
+                   max_len: int = 10_000) -> list[tuple[float, float]]:
+    """Steepest descent over 8-neighbours of a distance field, from ``cell`` to its seed."""
+    values = field.filled(np.inf)
+    i, j = cell
+    path = [grid.to_world(i, j)]
+    h, w = values.shape
+    for _ in range(max_len):
+        best, nxt = values[i, j], None
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                if (di or dj) and 0 <= a < h and 0 <= b < w and values[a, b] < best:
+                    best, nxt = values[a, b], (a, b)
+        if nxt is None:
+            break
+        i, j = nxt
+        path.append(grid.to_world(i, j))
+    return path[::6] + [path[-1]] if len(path) > 6 else path
+
+
+def generate_episodes(grid: NavGrid, scene_id: str, counts: dict[str, int],
+                      rng: np.random.Generator, goals_per_start: int = 10,
+                      max_starts: int = 5000, patience: int = 40, goal_radius: float = 1.0,
+                      with_paths: bool = False, room_of=None) -> list[Episode]:
+    """Samples ``counts[difficulty]`` episodes on ``grid``'s island.
+
+    Each random start's geodesic field (one fast-marching solve) serves up to
+    ``goals_per_start`` goals, each drawn uniformly among island cells in a bin that still
+    needs episodes. Raises ``ValueError`` naming the scene and bin when the island is too
+    small to fill it (no start in ``patience`` consecutive tries had a goal in the bin),
+    instead of sampling forever. ``room_of(x, y)`` optionally labels the start room.
+    """
+    for name in counts:
+        if name not in DIFFICULTIES:
+            raise ValueError(f"difficulty {name!r}: expected one of {sorted(DIFFICULTIES)}")
+    need = {k: int(v) for k, v in counts.items() if v > 0}
+    out: list[Episode] = []
+    cells = np.argwhere(grid.island)
+    longest, starts = 0.0, 0
+    misses = {k: 0 for k in need}  # consecutive starts that had no goal in a bin
+
+    def fail(names: list[str], why: str) -> ValueError:
+        bins = ", ".join(f"{k} ({DIFFICULTIES[k][0]}-{DIFFICULTIES[k][1]} m, {need[k]} left)"
+                         for k in names)
+        return ValueError(f"scene {scene_id}: cannot fill {bins}: {why}; longest geodesic "
+                          f"found {longest:.2f} m over {starts} starts")
+
+    while need:
+        if starts >= max_starts:
+            raise fail(list(need), f"gave up after max_starts={max_starts}")
+        starts += 1
+        si, sj = cells[rng.integers(len(cells))]
+        sx, sy = grid.to_world(int(si), int(sj))
+        field = grid.distance_field(sx, sy)
+        values = field.filled(-1.0)
+        longest = max(longest, float(values.max()))
+        taken = 0
+        for name in list(need):
+            lo, hi = DIFFICULTIES[name]
+            cand = np.argwhere((values >= lo) & (values < hi))
+            if not len(cand):
+                misses[name] += 1
+                if misses[name] >= patience:
+                    raise fail([name], f"no start had a goal that far in {patience} tries "
+                                       "(the house is too small for this bin)")
+                continue
+            misses[name] = 0
+            k = min(need[name], max(1, goals_per_start // len(need)), len(cand))
+            for gi, gj in cand[rng.choice(len(cand), size=k, replace=False)]:
+                gx, gy = grid.to_world(int(gi), int(gj))
+                path = _shortest_path(field, grid, (int(gi), int(gj)))[::-1] if with_paths \
+                    else None
+                out.append(Episode(
+                    episode_id="", scene_id=scene_id,
+                    start=(sx, sy, float(rng.uniform(-math.pi, math.pi))),
+                    goal=(gx, gy, float(rng.uniform(-math.pi, math.pi))),
+                    geodesic_distance=float(values[gi, gj]), difficulty=name,
+                    goal_radius=goal_radius, shortest_path=path,
+                    start_room=room_of(sx, sy) if room_of else None))
+                taken += 1
+            need[name] -= k
+            if need[name] <= 0:
+                del need[name]
+            if taken >= goals_per_start:
+                break
+    rng.shuffle(out)
+    for k, ep in enumerate(out):
+        ep.episode_id = f"{scene_id}:{k:06d}"
+    return out
+
+
+# ----------------------------------------------------------------------------- file format
+
+
+def episode_to_dict(ep: Episode) -> dict[str, Any]:
+    return {
+        "episode_id": ep.episode_id,
+        "scene_id": ep.scene_id,
+        "start_position": to_habitat_position(ep.start[0], ep.start[1]),
+        "start_rotation": yaw_to_habitat_rotation(ep.start[2]),
+        "info": {"geodesic_distance": ep.geodesic_distance, "difficulty": ep.difficulty},
+        "goals": [{"position": to_habitat_position(ep.goal[0], ep.goal[1]),
+                   "radius": ep.goal_radius,
+                   "rotation": yaw_to_habitat_rotation(ep.goal[2])}],
+        "shortest_paths": None if ep.shortest_path is None else [
+            [to_habitat_position(x, y) for x, y in ep.shortest_path]],
+        "start_room": ep.start_room,
+        **ep.extra,
+    }
+
+
+_KNOWN = {"episode_id", "scene_id", "start_position", "start_rotation", "info", "goals",
+          "shortest_paths", "start_room"}
+
+
+def episode_from_dict(d: Any, where: str) -> Episode:
+    """Parses one dataset episode; ``ValueError`` names ``where`` (file and index) and id."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: expected an object, got {type(d).__name__}")
+    eid = d.get("episode_id", "?")
+    where = f"{where} (episode_id {eid!r})"
+    try:
+        for key in ("episode_id", "scene_id", "start_position", "start_rotation", "goals"):
+            if key not in d:
+                raise ValueError(f"missing field {key!r}")
+        sx, sy, _ = from_habitat_position(_vec(d["start_position"], 3, "start_position"))
+        yaw = habitat_rotation_to_yaw(_vec(d["start_rotation"], 4, "start_rotation"))
+        goals = d["goals"]
+        if not isinstance(goals, list) or not goals or not isinstance(goals[0], dict):
+            raise ValueError("goals: expected a non-empty list of objects")
+        g = goals[0]
+        gx, gy, _ = from_habitat_position(_vec(g.get("position"), 3, "goals[0].position"))
+        if "rotation" in g:
+            gyaw = habitat_rotation_to_yaw(_vec(g["rotation"], 4, "goals[0].rotation"))
+        else:  # the dataset may omit it: a heading fixed by the episode id
+            gyaw = (hash_unit(str(eid)) * 2 - 1) * math.pi
+        info = d.get("info") or {}
+        geo = float(info.get("geodesic_distance", math.nan))
+        diff = info.get("difficulty") or difficulty_of(geo)
+        if diff not in DIFFICULTIES:
+            raise ValueError(f"info.difficulty: unknown {diff!r}")
+        paths = d.get("shortest_paths")
+        path = None
+        if paths:
+            path = [from_habitat_position(_vec(p, 3, "shortest_paths"))[:2] for p in paths[0]]
+        return Episode(
+            episode_id=str(eid), scene_id=str(d["scene_id"]), start=(sx, sy, yaw),
+            goal=(gx, gy, gyaw), geodesic_distance=geo, difficulty=diff,
+            goal_radius=float(g.get("radius", 1.0) or 1.0), shortest_path=path,
+            start_room=d.get("start_room"), extra={k: v for k, v in d.items() if k not in _KNOWN})
+    except (ValueError, TypeError) as e:
+        raise ValueError(f"{where}: {e}") from None
+
+
+def _vec(v: Any, n: int, name: str) -> list[float]:
+    if not isinstance(v, (list, tuple)) or len(v) != n or not all(
+            isinstance(x, (int, float)) and math.isfinite(x) for x in v):
+        raise ValueError(f"{name}: expected {n} finite numbers, got {v!r}")
+    return list(v)
+
+
+def hash_unit(text: str) -> float:
+    """A stable number in [0, 1) from a string (Python's hash() is salted per process)."""
+    import zlib
+
+    return zlib.crc32(text.encode()) / 2 ** 32
+
+
+def difficulty_of(geodesic: float) -> str:
+    for name, (lo, hi) in DIFFICULTIES.items():
+        if lo <= geodesic < hi:
+            return name
+    raise ValueError(f"geodesic distance {geodesic!r} is outside every difficulty bin")
+
+
+def save_episodes(episodes: Iterable[Episode], path: str | Path, format: str = "imagenav"
+                  ) -> Path:
+    """Writes episodes atomically; ``format`` 'imagenav' (a JSON list) or 'habitat'
+    (``{"episodes": [...]}``); gzip when ``path`` ends in ``.gz``."""
+    if format not in FORMATS:
+        raise ValueError(f"format: expected one of {FORMATS}, got {format!r}")
+    path = Path(path)
+    items = [episode_to_dict(e) for e in episodes]
+    payload = items if format == "imagenav" else {"episodes": items}
+    data = json.dumps(payload).encode()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with (gzip.open(tmp, "wb") if path.suffix == ".gz" else open(tmp, "wb")) as f:
+        f.write(data)
+    os.replace(tmp, path)
+    return path
+
+
+def load_episodes(path: str | Path) -> list[Episode]:
+    """Reads either format (plain or gzipped); errors name the file and the episode."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+        if raw[:2] == b"\x1f\x8b":
+            raw = gzip.decompress(raw)
+        data = json.loads(raw)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such episode file") from None
+    except (OSError, EOFError, gzip.BadGzipFile) as e:
+        raise ValueError(f"{path}: truncated or corrupt gzip data ({e})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: not valid JSON ({e})") from None
+    if isinstance(data, dict):
+        if "episodes" not in data:
+            raise ValueError(f"{path}: expected a list of episodes or {{\"episodes\": [...]}}")
+        data = data["episodes"]
+    if not isinstance(data, list):
+        raise ValueError(f"{path}: expected a list of episodes, got {type(data).__name__}")
+    return [episode_from_dict(d, f"{path}: episode {i}") for i, d in enumerate(data)]

@@ -1,0 +1,280 @@
+"""The ImageNav task (paper §III) as a gymnasium env, ``memnav/ImageNav-v0``.
+
+The agent sees its panorama and the goal panorama (taken once per episode at the goal pose)
+and must STOP within ``success_distance`` metres (geodesic) of the goal. Reward: the decrease
+in geodesic distance, a slack penalty per step, and a success bonus on a successful STOP.
+Episodes come grouped by scene, ``episodes_per_scene`` in a row (the long-term memory needs
+consecutive episodes of a house); the house model, grid and renderer are kept within a scene
+and rebuilt only on a switch.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from memnav.envs.episodes import (DIFFICULTIES, Episode, SceneSplits, generate_episodes,
+                                  load_episodes)
+from memnav.envs.motion import Action, MotionConfig, Pose
+from memnav.envs.navgrid import GridConfig
+from memnav.envs.render import CameraConfig, PanoramaRenderer
+from memnav.envs.scene import Scene
+
+log = logging.getLogger("memnav.imagenav")
+
+
+@dataclass(frozen=True)
+class ImageNavConfig:
+    """Task options (paper defaults)."""
+
+    scenes: tuple[str, ...] = field(default_factory=lambda: tuple(SceneSplits().scene_ids("train")))
+    """Scene ids to draw episodes from ('house_<seed>' or house JSON paths)."""
+    episodes_file: str | None = None
+    """Serve these episodes (dataset format) instead of sampling; their scenes are used."""
+    episodes_per_scene: int = 100
+    """Consecutive episodes served from one scene before switching."""
+    difficulties: tuple[str, ...] = ("easy", "medium", "hard")
+    """Bins sampled (round robin) when generating episodes on the fly."""
+    success_distance: float = 1.0
+    """STOP within this geodesic distance (m) of the goal succeeds."""
+    success_reward: float = 2.5
+    slack_reward: float = -0.01
+    max_steps: int = 500
+    """Episodes are truncated after this many steps."""
+    camera: CameraConfig = CameraConfig()
+    motion: MotionConfig = MotionConfig()
+    grid: GridConfig = GridConfig()
+    render_observations: bool = True
+    """False serves black frames: for oracles and task-logic benchmarks that ignore pixels."""
+    shuffle_scenes: bool = True
+    worker_index: int = 0
+    """Vector-env worker: tags episode ids so parallel streams stay distinguishable."""
+
+    def __post_init__(self):
+        if not self.scenes and not self.episodes_file:
+            raise ValueError("ImageNavConfig.scenes: no scenes and no episodes_file")
+        for d in self.difficulties:
+            if d not in DIFFICULTIES:
+                raise ValueError(f"ImageNavConfig.difficulties: unknown {d!r}; one of "
+                                 f"{sorted(DIFFICULTIES)}")
+        if self.episodes_per_scene < 1 or self.max_steps < 1:
+            raise ValueError("ImageNavConfig: episodes_per_scene and max_steps must be >= 1")
+
+
+def spl(success: bool, shortest: float, path_length: float) -> float:
+    """Success weighted by path length (Anderson et al. 2018)."""
+    if not success:
+        return 0.0
+    return shortest / max(shortest, path_length) if shortest > 0 else 1.0
+
+
+def soft_spl(distance_to_goal: float, start_distance: float, shortest: float,
+             path_length: float) -> float:
+    """Habitat's SoftSPL: progress toward the goal weighted by path efficiency."""
+    if start_distance <= 0:
+        return 1.0
+    progress = max(0.0, 1.0 - distance_to_goal / start_distance)
+    return progress * (shortest / max(shortest, path_length) if shortest > 0 else 1.0)
+
+
+class ImageNavEnv(gym.Env):
+    """Image-goal navigation in memnav houses. See the module docstring."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, config: ImageNavConfig | None = None, render_mode: str | None = None,
+                 **overrides: Any):
+        self.config = replace(config or ImageNavConfig(), **overrides)
+        c = self.config.camera
+        pano = gym.spaces.Box(0, 255, (c.views, c.height, c.width, 3), np.uint8)
+        self.observation_space = gym.spaces.Dict({"rgb": pano, "goal": pano})
+        self.action_space = gym.spaces.Discrete(len(Action))
+        self.render_mode = render_mode
+        self._renderer: PanoramaRenderer | None = None  # created on first reset: no GL here
+        self._scene: Scene | None = None
+        self._file_episodes: dict[str, list[Episode]] | None = None
+        if self.config.episodes_file:
+            eps = load_episodes(self.config.episodes_file)
+            grouped: dict[str, list[Episode]] = {}
+            for e in eps:
+                grouped.setdefault(e.scene_id, []).append(e)
+            self._file_episodes = grouped
+        self._queue: list[Episode] = []
+        self._scene_order: list[str] = []
+        self._stream_rng = np.random.default_rng(self.config.worker_index)
+        self._episode: Episode | None = None
+        self._blank = np.zeros(pano.shape, np.uint8)
+
+    # ------------------------------------------------------------------ episode stream
+
+    def _scene_ids(self) -> list[str]:
+        return list(self._file_episodes) if self._file_episodes is not None \
+            else list(self.config.scenes)
+
+    def _refill(self) -> None:
+        """Queues ``episodes_per_scene`` episodes of the next scene."""
+        if not self._scene_order:
+            order = self._scene_ids()
+            if self.config.shuffle_scenes:
+                self._stream_rng.shuffle(order)
+            self._scene_order = order
+        scene_id = self._scene_order.pop(0)
+        n = self.config.episodes_per_scene
+        if self._file_episodes is not None:
+            eps = self._file_episodes[scene_id]
+            start = int(self._stream_rng.integers(len(eps)))
+            self._queue = [eps[(start + k) % len(eps)] for k in range(min(n, len(eps)))]
+            return
+        scene = self._load_scene(scene_id)
+        bins = list(self.config.difficulties)
+        counts = {b: n // len(bins) + (k < n % len(bins)) for k, b in enumerate(bins)}
+        try:
+            eps = generate_episodes(scene.grid, scene_id, counts, self._stream_rng,
+                                    goal_radius=self.config.success_distance,
+                                    room_of=scene.room_of)
+        except ValueError as e:  # a small house cannot fill a far bin: use the others
+            log.warning("%s; using the nearer bins only", e)
+            easy = [b for b in bins if DIFFICULTIES[b][1] <= 5.0] or ["easy"]
+            eps = generate_episodes(scene.grid, scene_id, {b: -(-n // len(easy)) for b in easy},
+                                    self._stream_rng, goal_radius=self.config.success_distance,
+                                    room_of=scene.room_of)[:n]
+        w = self.config.worker_index
+        for e in eps:
+            e.episode_id = f"{e.episode_id}:w{w}" if w else e.episode_id
+        self._queue = eps
+
+    def _load_scene(self, scene_id: str) -> Scene:
+        if self._scene is None or self._scene.scene_id != scene_id:
+            try:
+                self._scene = Scene.load(scene_id, self.config.grid, self.config.motion)
+            except (ValueError, OSError) as e:
+                raise ValueError(f"scene {scene_id!r}: {e}") from e
+            if self._renderer is not None:
+                self._renderer.set_model(self._scene.model, self._scene.data)
+        if self._renderer is None and self.config.render_observations:
+            self._renderer = PanoramaRenderer(self._scene.model, self.config.camera,
+                                              self._scene.data)
+        return self._scene
+
+    # ------------------------------------------------------------------ gym API
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:  # a seeded reset restarts the episode stream deterministically
+            self._stream_rng = np.random.default_rng([seed, self.config.worker_index])
+            self._queue, self._scene_order = [], []
+        if options and "episode" in options:
+            episode = options["episode"]
+        else:
+            if not self._queue:
+                self._refill()
+            episode = self._queue.pop(0)
+        self._start_episode(episode)
+        return self._observe(), self._info()
+
+    def _start_episode(self, ep: Episode) -> None:
+        scene = self._load_scene(ep.scene_id)
+        grid = scene.grid
+        where = f"scene {ep.scene_id!r}, episode {ep.episode_id!r}"
+        if not grid.is_navigable(ep.start[0], ep.start[1]):
+            raise ValueError(f"{where}: start ({ep.start[0]:.2f}, {ep.start[1]:.2f}) is off the "
+                             "navigable island")
+        if not grid.is_navigable(ep.goal[0], ep.goal[1]):
+            raise ValueError(f"{where}: goal ({ep.goal[0]:.2f}, {ep.goal[1]:.2f}) is "
+                             "unreachable (off the navigable island)")
+        self._episode = ep
+        self._goal_field = grid.distance_field(ep.goal[0], ep.goal[1]).filled(np.inf)
+        self.pose = Pose(*ep.start)
+        self._d0 = self._distance(self.pose)
+        self._prev_d = self._d0
+        self._steps = 0
+        self._path_length = 0.0
+        self._collisions = 0
+        self._success = False
+        self._done = False
+        self._goal_obs = self._panorama(Pose(*ep.goal))
+
+    def step(self, action):
+        if self._episode is None or self._done:
+            raise RuntimeError("step() called before reset() or after the episode ended")
+        a = int(action)
+        if not self.action_space.contains(a):
+            raise ValueError(f"action: expected 0..{self.action_space.n - 1}, got {action!r}")
+        cfg = self.config
+        reward = cfg.slack_reward
+        terminated = False
+        if a == Action.STOP:
+            terminated = True
+            self._success = self._prev_d < cfg.success_distance
+            reward += cfg.success_reward * self._success
+        else:
+            new, collided = self._scene.mover.step(self.pose, a)
+            self._path_length += math.hypot(new.x - self.pose.x, new.y - self.pose.y)
+            self._collisions += int(collided)
+            self.pose = new
+            d = self._distance(new)
+            reward += self._prev_d - d  # shaping: telescopes to d0 - d_final
+            self._prev_d = d
+        self._steps += 1
+        truncated = not terminated and self._steps >= cfg.max_steps
+        self._done = terminated or truncated
+        return self._observe(), float(reward), terminated, truncated, self._info()
+
+    def render(self):
+        """An rgb_array strip: the agent's panorama above the goal's."""
+        obs = self._observe()
+        return np.concatenate([np.concatenate(list(obs["rgb"]), 1),
+                               np.concatenate(list(obs["goal"]), 1)], 0)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ helpers
+
+    def _distance(self, pose: Pose) -> float:
+        i, j = self._scene.grid.to_cell(pose.x, pose.y)
+        return float(self._goal_field[i, j])
+
+    def _panorama(self, pose: Pose) -> np.ndarray:
+        if not self.config.render_observations:
+            return self._blank.copy()
+        return self._renderer.render(pose.x, pose.y, pose.yaw)  # a new array every call
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        # users keep observations: never hand out the same goal array twice
+        return {"rgb": self._panorama(self.pose), "goal": self._goal_obs.copy()}
+
+    def _info(self) -> dict[str, Any]:
+        ep = self._episode
+        return {
+            "distance_to_goal": self._prev_d,
+            "success": bool(self._success),
+            "spl": spl(self._success, self._d0, self._path_length),
+            "soft_spl": soft_spl(self._prev_d, self._d0, self._d0, self._path_length),
+            "path_length": self._path_length,
+            "collisions": self._collisions,
+            "episode_id": ep.episode_id,
+            "scene_id": ep.scene_id,
+            "difficulty": ep.difficulty,
+            "pose": (self.pose.x, self.pose.y, self.pose.yaw),
+        }
+
+    @property
+    def scene(self) -> Scene | None:
+        return self._scene
+
+    @property
+    def episode(self) -> Episode | None:
+        return self._episode
+
+    @property
+    def goal_field(self) -> np.ndarray:
+        """Geodesic distance to the current goal per grid cell (inf off the island)."""
+        return self._goal_field

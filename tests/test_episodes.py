@@ -1,0 +1,144 @@
+import gzip
+import json
+import math
+
+import numpy as np
+import pytest
+
+from memnav.envs import episodes as E
+from memnav.envs.builder import build_model, make_data
+from memnav.envs.layout import generate_house
+from memnav.envs.navgrid import NavGrid
+from test_navgrid import _room, _scene
+
+
+@pytest.fixture(scope="module")
+def grid5():
+    m = build_model(generate_house(5))
+    return NavGrid.from_model(m, make_data(m))
+
+
+def test_difficulty_bins_are_respected(grid5):
+    counts = {"easy": 20, "medium": 20, "hard": 20, "extra": 5}
+    eps = E.generate_episodes(grid5, "house_000005", counts, np.random.default_rng(0))
+    assert {k: sum(e.difficulty == k for e in eps) for k in counts} == counts
+    for e in eps[:20]:
+        lo, hi = E.DIFFICULTIES[e.difficulty]
+        assert lo <= e.geodesic_distance < hi
+        # the stored distance is the geodesic from start to goal on this grid
+        assert grid5.geodesic(e.start[:2], e.goal[:2]) == pytest.approx(e.geodesic_distance, abs=0.06)
+        assert e.geodesic_distance >= math.dist(e.start[:2], e.goal[:2]) - 0.06
+        assert grid5.is_navigable(*e.start[:2]) and grid5.is_navigable(*e.goal[:2])
+    assert len({e.episode_id for e in eps}) == len(eps)
+
+
+def test_generation_is_reproducible(grid5):
+    a = E.generate_episodes(grid5, "s", {"easy": 5}, np.random.default_rng(3))
+    b = E.generate_episodes(grid5, "s", {"easy": 5}, np.random.default_rng(3))
+    assert [e.start for e in a] == [e.start for e in b]
+
+
+def test_small_house_says_so():
+    grid = NavGrid.from_model(*_scene(_room(4.0, 3.0)))
+    with pytest.raises(ValueError, match=r"cannot fill extra \(10.0-15.0 m"):
+        E.generate_episodes(grid, "tiny", {"easy": 2, "extra": 1}, np.random.default_rng(0))
+
+
+def test_frame_conversion_round_trips():
+    for yaw in np.linspace(-math.pi + 0.01, math.pi - 0.01, 13):
+        q = E.yaw_to_habitat_rotation(yaw)
+        assert E.habitat_rotation_to_yaw(q) == pytest.approx(yaw)
+        # Habitat's forward (-z rotated about +y) maps to (cos yaw, sin yaw) in MuJoCo
+        theta = 2 * math.atan2(q[1], q[3])
+        fwd_h = (-math.sin(theta), 0.0, -math.cos(theta))
+        fx, fy, _ = E.from_habitat_position(list(fwd_h))
+        assert (fx, fy) == (pytest.approx(math.cos(yaw)), pytest.approx(math.sin(yaw)))
+    assert E.to_habitat_position(1.0, 2.0) == [1.0, 0.0, -2.0]
+    assert E.from_habitat_position([1.0, 0.0, -2.0]) == (1.0, 2.0, 0.0)
+
+
+@pytest.mark.parametrize("fmt, name", [("imagenav", "eps.json.gz"), ("habitat", "eps.json"),
+                                       ("habitat", "eps.json.gz")])
+def test_round_trip_both_formats(grid5, tmp_path, fmt, name):
+    eps = E.generate_episodes(grid5, "house_000005", {"easy": 3, "hard": 3},
+                              np.random.default_rng(1), with_paths=True)
+    path = E.save_episodes(eps, tmp_path / name, format=fmt)
+    raw = path.read_bytes()
+    data = json.loads(gzip.decompress(raw) if name.endswith(".gz") else raw)
+    assert isinstance(data, list) if fmt == "imagenav" else list(data) == ["episodes"]
+    first = data[0] if fmt == "imagenav" else data["episodes"][0]
+    assert first["start_position"][1] == 0.0  # y is up in the file
+    assert set(first) >= {"episode_id", "scene_id", "start_position", "start_rotation", "info",
+                          "goals", "shortest_paths", "start_room"}
+    back = E.load_episodes(path)
+    for a, b in zip(eps, back):
+        assert (a.episode_id, a.scene_id, a.difficulty) == (b.episode_id, b.scene_id, b.difficulty)
+        assert np.allclose(a.start, b.start) and np.allclose(a.goal, b.goal)
+        assert a.geodesic_distance == pytest.approx(b.geodesic_distance)
+        assert np.allclose(a.shortest_path, b.shortest_path)
+
+
+def test_shortest_path_goes_from_start_to_goal(grid5):
+    (e,) = E.generate_episodes(grid5, "s", {"medium": 1}, np.random.default_rng(4),
+                               with_paths=True)
+    path = np.array(e.shortest_path)
+    assert np.allclose(path[0], e.start[:2], atol=0.05) and np.allclose(path[-1], e.goal[:2], atol=0.05)
+    length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+    assert length == pytest.approx(e.geodesic_distance, rel=0.1)
+
+
+def test_reads_the_public_dataset_layout(tmp_path):
+    """An episode as the image-goal-nav-dataset writes it (no goal rotation, no paths)."""
+    item = {"episode_id": "7", "scene_id": "house_000003", "start_position": [1.0, 0.0, -2.0],
+            "start_rotation": [0.0, 0.7071068, 0.0, 0.7071068],
+            "info": {"geodesic_distance": 2.4, "difficulty": "easy"},
+            "goals": [{"position": [2.0, 0.0, -3.5], "radius": None}],
+            "shortest_paths": None, "start_room": None}
+    path = tmp_path / "d.json.gz"
+    path.write_bytes(gzip.compress(json.dumps({"episodes": [item]}).encode()))
+    (ep,) = E.load_episodes(path)
+    assert ep.start[:2] == (1.0, 2.0) and ep.goal[:2] == (2.0, 3.5)
+    assert abs(ep.start[2]) == pytest.approx(math.pi)  # theta = 90 deg about +y faces -x
+    assert ep.goal_radius == 1.0 and -math.pi <= ep.goal[2] <= math.pi
+
+
+@pytest.mark.parametrize("content, message", [
+    (b"\x1f\x8b\x08\x00garbage", "truncated or corrupt gzip"),
+    (b'[{"episode_id": "a"', "not valid JSON"),
+    (b'{"episodes": 3}', "expected a list"),
+    (b'{"foo": []}', "expected a list of episodes or"),
+    (b'[{"episode_id": "e1", "scene_id": "s", "start_position": [0, 0], '
+     b'"start_rotation": [0, 0, 0, 1], "goals": [{"position": [0, 0, 0]}]}]',
+     r"episode 0 \(episode_id 'e1'\): start_position: expected 3"),
+    (b'[{"episode_id": "e2", "scene_id": "s", "start_position": [0, 0, 0]}]',
+     r"episode_id 'e2'\): missing field 'start_rotation'"),
+    (b'[{"episode_id": "e3", "scene_id": "s", "start_position": [0, 0, 0], '
+     b'"start_rotation": [0.5, 0, 0.5, 0.7], "goals": [{"position": [0, 0, 0]}]}]',
+     "not about the up axis"),
+])
+def test_bad_episode_files_name_file_and_episode(tmp_path, content, message):
+    path = tmp_path / "bad.json.gz"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match=message) as err:
+        E.load_episodes(path)
+    assert "bad.json.gz" in str(err.value)
+
+
+def test_truncated_gzip_file(tmp_path, grid5):
+    eps = E.generate_episodes(grid5, "s", {"easy": 50}, np.random.default_rng(0))
+    path = E.save_episodes(eps, tmp_path / "e.json.gz")
+    path.write_bytes(path.read_bytes()[:200])
+    with pytest.raises(ValueError, match="e.json.gz: truncated or corrupt"):
+        E.load_episodes(path)
+
+
+def test_scene_splits_are_disjoint_and_scene_ids_resolve(tmp_path):
+    s = E.SceneSplits()
+    train, val, test = (set(s.seeds(k)) for k in ("train", "val", "test"))
+    assert (len(train), len(val), len(test)) == (72, 14, 14)
+    assert not (train & val or train & test or val & test)
+    assert E.load_scene("house_000003") == generate_house(3)
+    generate_house(4).to_json(tmp_path / "mine.json")
+    assert E.load_scene(str(tmp_path / "mine.json")) == generate_house(4)
+    with pytest.raises(ValueError, match="unknown scene id 'gibson/Adrian'"):
+        E.load_scene("gibson/Adrian")

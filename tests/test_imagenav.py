@@ -1,0 +1,162 @@
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import memnav.envs  # noqa: F401  (registers memnav/ImageNav-v0)
+from memnav.envs.episodes import Episode, save_episodes
+from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv, soft_spl, spl
+from memnav.envs.motion import Action
+from memnav.envs.oracle import follower_for, run_oracle
+
+SMALL = dict(scenes=("house_000003", "house_000008"), episodes_per_scene=4,
+             difficulties=("easy", "medium"))
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = ImageNavEnv(ImageNavConfig(**SMALL))
+    yield e
+    e.close()
+
+
+def test_passes_gymnasium_env_checker():
+    e = gym.make("memnav/ImageNav-v0", config=ImageNavConfig(**SMALL)).unwrapped
+    check_env(e, skip_render_check=True)
+    e.close()
+
+
+def test_observation_and_info(env):
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    assert obs["rgb"].shape == (4, 128, 128, 3) and obs["goal"].dtype == np.uint8
+    assert obs["goal"].std() > 5 and not np.array_equal(obs["rgb"], obs["goal"])
+    for key in ("distance_to_goal", "success", "spl", "soft_spl", "path_length", "collisions",
+                "episode_id", "scene_id", "difficulty", "pose"):
+        assert key in info, key
+    assert "pose" not in obs
+
+
+def test_shaping_rewards_telescope(env):
+    cfg = env.config
+    _, info = env.reset(seed=2)
+    d0 = info["distance_to_goal"]
+    rng = np.random.default_rng(0)
+    total, steps = 0.0, 0
+    for _ in range(60):
+        _, r, term, trunc, info = env.step(int(rng.choice([1, 1, 2, 3])))
+        total += r
+        steps += 1
+        if term or trunc:
+            break
+    shaping = total - steps * cfg.slack_reward
+    assert shaping == pytest.approx(d0 - info["distance_to_goal"], abs=1e-9)
+
+
+def test_success_needs_stop_near_goal(env):
+    obs, info = env.reset(seed=3)
+    ep = env.episode
+    near = Episode("near", ep.scene_id, start=(ep.goal[0], ep.goal[1], 0.0), goal=ep.goal,
+                   geodesic_distance=0.0, difficulty="easy")
+    env.reset(options={"episode": near})
+    _, r, term, trunc, info = env.step(Action.STOP)
+    assert term and not trunc and info["success"] and info["spl"] == 1.0
+    assert r == pytest.approx(env.config.success_reward + env.config.slack_reward)
+    env.reset(options={"episode": ep})  # far from the goal: STOP fails
+    _, r, term, _, info = env.step(Action.STOP)
+    assert term and not info["success"] and info["spl"] == 0.0
+    assert r == pytest.approx(env.config.slack_reward)
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        env.step(Action.MOVE_FORWARD)
+
+
+def test_truncation_after_max_steps():
+    e = ImageNavEnv(ImageNavConfig(**SMALL, max_steps=5, render_observations=False))
+    e.reset(seed=0)
+    for k in range(5):
+        _, _, term, trunc, _ = e.step(Action.TURN_LEFT)
+        assert not term and trunc == (k == 4)
+    e.close()
+
+
+def test_spl_and_soft_spl_formulas():
+    assert spl(True, 4.0, 5.0) == pytest.approx(0.8)
+    assert spl(True, 4.0, 3.0) == 1.0
+    assert spl(False, 4.0, 4.0) == 0.0
+    assert soft_spl(1.0, 4.0, 4.0, 8.0) == pytest.approx(0.75 * 0.5)
+    assert soft_spl(6.0, 4.0, 4.0, 2.0) == 0.0  # moved away: no progress credit
+    assert soft_spl(0.0, 4.0, 4.0, 4.0) == 1.0
+
+
+def test_episodes_grouped_by_scene_and_scene_kept():
+    e = ImageNavEnv(ImageNavConfig(**{**SMALL, "episodes_per_scene": 3},
+                                   render_observations=True))
+    scenes, renderers, models = [], [], []
+    e.reset(seed=0)
+    for _ in range(9):
+        scenes.append(e.episode.scene_id)
+        renderers.append(e._renderer)
+        models.append(e.scene.model)
+        e.reset()
+    runs = [scenes[i:i + 3] for i in range(0, 9, 3)]
+    assert all(len(set(r)) == 1 for r in runs), scenes
+    assert runs[0][0] != runs[1][0]
+    assert len({id(r) for r in renderers}) == 1  # one renderer, models swapped on switch
+    assert models[0] is models[1] is models[2] and models[2] is not models[3]
+    e.close()
+
+
+def test_seeded_resets_repeat_the_stream():
+    e = ImageNavEnv(ImageNavConfig(**SMALL, render_observations=False))
+    ids = []
+    for _ in range(2):
+        e.reset(seed=7)
+        ids.append([e.episode.episode_id] + [e.reset()[1]["episode_id"] for _ in range(3)])
+    assert ids[0] == ids[1]
+    e.close()
+
+
+def test_episodes_from_a_file_and_bad_episodes(tmp_path, env):
+    env.reset(seed=0)
+    ep = env.episode
+    path = save_episodes([ep], tmp_path / "eps.json.gz")
+    e = ImageNavEnv(ImageNavConfig(episodes_file=str(path), render_observations=False))
+    _, info = e.reset(seed=0)
+    assert info["episode_id"] == ep.episode_id
+    bad = Episode("bad-1", ep.scene_id, start=(-50.0, -50.0, 0.0), goal=ep.goal,
+                  geodesic_distance=1.0, difficulty="easy")
+    with pytest.raises(ValueError, match=r"episode 'bad-1'.*start .* off the navigable"):
+        e.reset(options={"episode": bad})
+    bad.start, bad.goal = ep.start, (-50.0, -50.0, 0.0)
+    with pytest.raises(ValueError, match=r"episode 'bad-1'.*goal .* unreachable"):
+        e.reset(options={"episode": bad})
+    unknown = Episode("bad-2", "nowhere", start=ep.start, goal=ep.goal, geodesic_distance=1.0,
+                      difficulty="easy")
+    with pytest.raises(ValueError, match="scene 'nowhere'"):
+        e.reset(options={"episode": unknown})
+    e.close()
+
+
+def test_oracle_reaches_goals():
+    e = ImageNavEnv(ImageNavConfig(scenes=("house_000000", "house_000005"),
+                                   episodes_per_scene=15, render_observations=False,
+                                   difficulties=("easy", "medium", "hard")))
+    result = run_oracle(e, 30, seed=0)
+    assert result["success"] >= 0.98 and result["spl"] >= 0.9
+    e.close()
+
+
+def test_oracle_follows_the_geodesic(env):
+    env.reset(seed=5)
+    f = follower_for(env)
+    d0 = env.goal_field[env.scene.grid.to_cell(env.pose.x, env.pose.y)]
+    done = False
+    while not done:
+        _, _, term, trunc, info = env.step(f.act(env.pose))
+        done = term or trunc
+    assert info["success"]
+    # the path walked is no longer than the geodesic (it stops up to 1 m short) + 15 %
+    assert info["path_length"] <= 1.15 * d0
+    assert math.isfinite(info["distance_to_goal"])
