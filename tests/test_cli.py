@@ -55,3 +55,40 @@ def test_render_benchmark_writes_its_json(tmp_path):
     assert np.isclose(r["ratio"], r["panoramas_per_s"] / r["floor_panoramas_per_s"])
     assert r["panoramas_per_s"] > 0 and r["workers"]["1"] > 0
     assert "ratio" in proc.stdout
+
+
+def test_env_benchmark_writes_its_json(tmp_path):
+    out = tmp_path / "env.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "memnav.bench", "env", "--json", str(out), "--rounds", "1",
+         "--seconds", "0.3", "--num-envs", "2", "--size", "32", "--episodes", "40"],
+        capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    r = json.loads(out.read_text())
+    for key in ("env_steps_per_s", "render_only_steps_per_s", "ratio", "vector_env_steps_per_s",
+                "distance_field_ms", "episodes_s"):
+        assert r[key] > 0, key
+    assert np.isclose(r["ratio"], r["env_steps_per_s"] / r["render_only_steps_per_s"])
+
+
+def test_oracle_cli(tmp_path):
+    from memnav.envs.oracle import main as oracle_main
+
+    out = tmp_path / "oracle.json"
+    oracle_main(["--num-episodes", "12", "--scenes", "2", "--json", str(out)])
+    r = json.loads(out.read_text())
+    assert r["num_episodes"] == 12 and len(r["episodes"]) == 12
+    assert r["success"] >= 0.98 and r["spl"] >= 0.9
+
+
+def test_topdown_cli_draws_the_trajectory(tmp_path):
+    from memnav.envs.topdown import COLOURS
+    from memnav.envs.topdown import main as topdown_main
+
+    out = tmp_path / "map.png"
+    topdown_main(["--seed", "5", "--difficulty", "medium", "--out", str(out)])
+    img = cv2.imread(str(out))[..., ::-1]
+    tint = (0.6 * np.array(COLOURS["success"]) + 0.4 * np.array(COLOURS["island"])).astype(int)
+    for name, colour in [(n, np.array(COLOURS[n])) for n in ("path", "start", "goal", "obstacle")
+                         ] + [("success region", tint)]:
+        assert (np.abs(img.astype(int) - colour).sum(-1) < 10).sum() > 20, name

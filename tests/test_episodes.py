@@ -142,3 +142,30 @@ def test_scene_splits_are_disjoint_and_scene_ids_resolve(tmp_path):
     assert E.load_scene(str(tmp_path / "mine.json")) == generate_house(4)
     with pytest.raises(ValueError, match="unknown scene id 'gibson/Adrian'"):
         E.load_scene("gibson/Adrian")
+
+
+def test_unfillable_bins_can_be_skipped(caplog):
+    grid = NavGrid.from_model(*_scene(_room(4.0, 3.0)))
+    eps = E.generate_episodes(grid, "tiny", {"easy": 3, "extra": 2}, np.random.default_rng(0),
+                              skip_unfillable=True)
+    assert [e.difficulty for e in eps] == ["easy"] * 3
+    assert "cannot fill extra" in caplog.text
+
+
+def test_small_house_env_tops_up_from_near_bins():
+    from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
+
+    env = ImageNavEnv(ImageNavConfig(scenes=("house_000003",), episodes_per_scene=4,
+                                     difficulties=("easy", "extra"), render_observations=False))
+    env.reset(seed=0)
+    seen = [env.episode.difficulty] + [env.reset()[1]["difficulty"] for _ in range(3)]
+    assert len(seen) == 4 and set(seen) <= {"easy", "extra"}
+    env.close()
+
+
+def test_dataset_cli(tmp_path):
+    out = tmp_path / "test.json.gz"
+    E.main(["--split", "test", "--scenes", "2", "--per-level", "5", "--out", str(out)])
+    eps = E.load_episodes(out)
+    assert len({e.scene_id for e in eps}) == 2
+    assert all(e.scene_id in E.SceneSplits().scene_ids("test") for e in eps)

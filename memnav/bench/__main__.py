@@ -1,4 +1,4 @@
-"""Entry point: ``python -m memnav.bench {render} [options]``."""
+"""Entry point: ``python -m memnav.bench {render,env} [options]``."""
 
 from __future__ import annotations
 
@@ -18,16 +18,29 @@ def main(argv: list[str] | None = None) -> None:
                    help="process counts for the multi-process figures")
     r.add_argument("--views", type=int, default=4)
     r.add_argument("--size", type=int, default=128, help="pixels per view side")
+    e = sub.add_parser("env", help="ImageNav-v0 steps/s vs rendering alone")
+    e.add_argument("--json", default="runs/bench/env.json", help="where to write results")
+    e.add_argument("--seed", type=int, default=3, help="house seed")
+    e.add_argument("--rounds", type=int, default=5, help="alternating env/render rounds")
+    e.add_argument("--seconds", type=float, default=1.0, help="seconds per round")
+    e.add_argument("--num-envs", type=int, default=2, help="vector env workers")
+    e.add_argument("--episodes", type=int, default=9000, help="episodes generated for timing")
+    e.add_argument("--views", type=int, default=4)
+    e.add_argument("--size", type=int, default=128, help="pixels per view side")
     args = p.parse_args(argv)
-    if args.which == "render":
-        # The floor uses mujoco.Renderer, which fixes its GL backend when mujoco is first
-        # imported: choose the backend before anything imports mujoco.
-        from memnav.envs import gl
+    # mujoco.Renderer (the render floor) fixes its GL backend when mujoco is first imported:
+    # choose the backend before anything imports mujoco.
+    from memnav.envs import gl
 
-        gl.select_backend()
+    gl.select_backend()
+    if args.which == "render":
         from memnav.bench import render
 
         render.run(args)
+    else:
+        from memnav.bench import env
+
+        env.run(args)
 
 
 if __name__ == "__main__":

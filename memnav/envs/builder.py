@@ -18,7 +18,7 @@ import numpy as np
 
 from memnav.envs import furniture as F
 from memnav.envs import materials as M
-from memnav.envs.house import HouseSpec, Room
+from memnav.envs.house import HouseSpec
 
 # MuJoCo's classic renderer holds at most this many textures in one context.
 MAX_MATERIALS = 1000

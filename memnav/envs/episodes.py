@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import logging
 import math
 import os
 import re
@@ -28,6 +29,8 @@ from typing import Any, Iterable
 import numpy as np
 
 from memnav.envs.navgrid import NavGrid
+
+log = logging.getLogger("memnav.episodes")
 
 DIFFICULTIES: dict[str, tuple[float, float]] = {
     "easy": (1.5, 3.0), "medium": (3.0, 5.0), "hard": (5.0, 10.0), "extra": (10.0, 15.0)}
@@ -147,14 +150,16 @@ def _shortest_path(field: np.ma.MaskedArray, grid: NavGrid, cell: tuple[int, int
 def generate_episodes(grid: NavGrid, scene_id: str, counts: dict[str, int],
                       rng: np.random.Generator, goals_per_start: int = 10,
                       max_starts: int = 5000, patience: int = 40, goal_radius: float = 1.0,
-                      with_paths: bool = False, room_of=None) -> list[Episode]:
+                      with_paths: bool = False, room_of=None, skip_unfillable: bool = False
+                      ) -> list[Episode]:
     """Samples ``counts[difficulty]`` episodes on ``grid``'s island.
 
     Each random start's geodesic field (one fast-marching solve) serves up to
     ``goals_per_start`` goals, each drawn uniformly among island cells in a bin that still
     needs episodes. Raises ``ValueError`` naming the scene and bin when the island is too
     small to fill it (no start in ``patience`` consecutive tries had a goal in the bin),
-    instead of sampling forever. ``room_of(x, y)`` optionally labels the start room.
+    instead of sampling forever; with ``skip_unfillable`` it logs that and drops the bin.
+    ``room_of(x, y)`` optionally labels the start room.
     """
     for name in counts:
         if name not in DIFFICULTIES:
@@ -187,8 +192,12 @@ def generate_episodes(grid: NavGrid, scene_id: str, counts: dict[str, int],
             if not len(cand):
                 misses[name] += 1
                 if misses[name] >= patience:
-                    raise fail([name], f"no start had a goal that far in {patience} tries "
+                    err = fail([name], f"no start had a goal that far in {patience} tries "
                                        "(the house is too small for this bin)")
+                    if not skip_unfillable:
+                        raise err
+                    log.warning("%s; skipping the bin", err)
+                    del need[name]
                 continue
             misses[name] = 0
             k = min(need[name], max(1, goals_per_start // len(need)), len(cand))
@@ -338,3 +347,41 @@ def load_episodes(path: str | Path) -> list[Episode]:
     if not isinstance(data, list):
         raise ValueError(f"{path}: expected a list of episodes, got {type(data).__name__}")
     return [episode_from_dict(d, f"{path}: episode {i}") for i, d in enumerate(data)]
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m memnav.envs.episodes --split train --per-level 3000 --out FILE``."""
+    import argparse
+    import time
+
+    from tqdm import tqdm
+
+    from memnav.envs.scene import Scene
+
+    p = argparse.ArgumentParser(description="Generate an ImageNav episode dataset for a split.")
+    p.add_argument("--split", default="train", choices=["train", "val", "test"])
+    p.add_argument("--scenes", type=int, help="use only the first N scenes of the split")
+    p.add_argument("--per-level", type=int, default=None,
+                   help="episodes per difficulty per scene (paper: 3000 train, 100 test)")
+    p.add_argument("--levels", nargs="+", default=list(DIFFICULTIES))
+    p.add_argument("--format", default="imagenav", choices=FORMATS)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, required=True, help="e.g. data/train.json.gz")
+    args = p.parse_args(argv)
+    per_level = args.per_level or (3000 if args.split == "train" else 100)
+    scene_ids = SceneSplits().scene_ids(args.split)[:args.scenes]
+    rng = np.random.default_rng([args.seed, ["train", "val", "test"].index(args.split)])
+    episodes: list[Episode] = []
+    t0 = time.perf_counter()
+    for scene_id in tqdm(scene_ids, desc=f"{args.split} scenes"):
+        scene = Scene.load(scene_id)
+        episodes += generate_episodes(scene.grid, scene_id, {k: per_level for k in args.levels},
+                                      rng, goals_per_start=20, room_of=scene.room_of,
+                                      skip_unfillable=True)
+    save_episodes(episodes, args.out, args.format)
+    print(f"{len(episodes)} episodes over {len(scene_ids)} scenes in "
+          f"{time.perf_counter() - t0:.0f} s -> {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -10,7 +10,6 @@ and rebuilt only on a switch.
 
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -25,7 +24,6 @@ from memnav.envs.navgrid import GridConfig
 from memnav.envs.render import CameraConfig, PanoramaRenderer
 from memnav.envs.scene import Scene
 
-log = logging.getLogger("memnav.imagenav")
 
 
 @dataclass(frozen=True)
@@ -133,16 +131,16 @@ class ImageNavEnv(gym.Env):
         scene = self._load_scene(scene_id)
         bins = list(self.config.difficulties)
         counts = {b: n // len(bins) + (k < n % len(bins)) for k, b in enumerate(bins)}
-        try:
-            eps = generate_episodes(scene.grid, scene_id, counts, self._stream_rng,
-                                    goal_radius=self.config.success_distance,
-                                    room_of=scene.room_of)
-        except ValueError as e:  # a small house cannot fill a far bin: use the others
-            log.warning("%s; using the nearer bins only", e)
-            easy = [b for b in bins if DIFFICULTIES[b][1] <= 5.0] or ["easy"]
-            eps = generate_episodes(scene.grid, scene_id, {b: -(-n // len(easy)) for b in easy},
-                                    self._stream_rng, goal_radius=self.config.success_distance,
-                                    room_of=scene.room_of)[:n]
+        # a small house may not fill the far bins: those are skipped (with a warning) and
+        # the episode count is topped up from the nearest bin
+        kwargs = dict(goal_radius=self.config.success_distance, room_of=scene.room_of)
+        eps = generate_episodes(scene.grid, scene_id, counts, self._stream_rng,
+                                skip_unfillable=True, **kwargs)
+        if len(eps) < n:
+            eps += generate_episodes(scene.grid, scene_id, {"easy": n - len(eps)},
+                                     self._stream_rng, **kwargs)
+            for k, e in enumerate(eps):
+                e.episode_id = f"{scene_id}:{k:06d}"
         w = self.config.worker_index
         for e in eps:
             e.episode_id = f"{e.episode_id}:w{w}" if w else e.episode_id
