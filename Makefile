@@ -10,7 +10,7 @@ TORCH_SPEC ?= torch==2.13.0
 TORCH_PIP_ARGS ?=
 OUT ?= runs/preview
 
-.PHONY: venv fit test bench clean
+.PHONY: venv fit preview test bench clean
 
 $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -20,8 +20,11 @@ $(VENV)/.installed: pyproject.toml
 
 venv: $(VENV)/.installed
 
-# Until `python -m memnav.lit fit` exists, the main job generates a house and previews it.
+# The main job: `python -m memnav.lit fit` with its embedded CPU default.
 fit: venv
+	$(PY) -m memnav.lit fit
+
+preview: venv
 	$(PY) -m memnav.envs.preview --seed 3 --out $(OUT)
 
 # pytest exits 5 when it collects nothing; that is reported, not a failure of the install.

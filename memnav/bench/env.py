@@ -10,16 +10,15 @@ Rounds alternate; medians are reported. The vector figures compare N env workers
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import os
 import platform
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
 
 from memnav.bench.render import _timed, multi_process
+from memnav.bench.report import report
 from memnav.envs.episodes import procedural_scene_id
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.render import CameraConfig, PanoramaRenderer
@@ -125,13 +124,5 @@ def run(args) -> dict:
             ("scene load (house, model, grid)", f"{result['scene_load_s'] * 1000:.0f} ms"),
             (f"{result['episodes']} episodes on it (target < 30 s for 9k)",
              f"{result['episodes_s']:.1f} s")]
-    width = max(len(k) for k, _ in rows)
-    for k, v in rows:
-        print(f"{k:<{width}}  {v}")
-    path = Path(args.json)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=1))
-    os.replace(tmp, path)
-    print(f"wrote {path}")
+    report(rows, result, args.json)
     return result

@@ -10,7 +10,6 @@ aggregate throughput of N worker processes.
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import math
 import multiprocessing as mp
 import os
@@ -24,6 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from memnav.bench.report import report
 from memnav.envs import materials as M
 from memnav.envs.builder import build_model, make_data
 from memnav.envs.layout import generate_house
@@ -188,18 +188,12 @@ def run(args) -> dict:
                for n in sorted(set(args.workers) | {1})}
     result["workers"] = {str(n): rate for n, (rate, _) in workers.items()}
     result["rss_mb"] = workers[1][1]  # one renderer process, from a fresh interpreter
-    _print(result)
-    path = Path(args.json)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=1))
-    os.replace(tmp, path)
-    print(f"wrote {path}")
+    report(_rows(result), result, args.json)
     return result
 
 
-def _print(r: dict) -> None:
-    rows = [
+def _rows(r: dict) -> list[tuple[str, str]]:
+    return [
         ("GL renderer", f"{r['gl_backend']}: {r['gl_renderer']}"),
         ("panoramas/s (ours, one pass)", f"{r['panoramas_per_s']:.1f}"),
         ("panoramas/s (floor, mujoco.Renderer x v)", f"{r['floor_panoramas_per_s']:.1f}"),
@@ -213,6 +207,3 @@ def _print(r: dict) -> None:
         ("peak RSS of one renderer process", f"{r['rss_mb']:.0f} MB"),
     ] + [(f"{n} worker process(es), total panoramas/s", f"{v:.1f}")
          for n, v in r["workers"].items()]
-    width = max(len(k) for k, _ in rows)
-    for k, v in rows:
-        print(f"{k:<{width}}  {v}")

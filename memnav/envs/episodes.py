@@ -20,7 +20,6 @@ import gzip
 import json
 import logging
 import math
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from memnav.atomic import write_bytes_atomic
 from memnav.envs.navgrid import NavGrid
 
 log = logging.getLogger("memnav.episodes")
@@ -318,12 +318,7 @@ def save_episodes(episodes: Iterable[Episode], path: str | Path, format: str = "
     items = [episode_to_dict(e) for e in episodes]
     payload = items if format == "imagenav" else {"episodes": items}
     data = json.dumps(payload).encode()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with (gzip.open(tmp, "wb") if path.suffix == ".gz" else open(tmp, "wb")) as f:
-        f.write(data)
-    os.replace(tmp, path)
-    return path
+    return write_bytes_atomic(path, gzip.compress(data) if path.suffix == ".gz" else data)
 
 
 def load_episodes(path: str | Path) -> list[Episode]:

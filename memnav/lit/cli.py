@@ -1,0 +1,55 @@
+"""``python -m memnav.lit {fit,validate,test}``: LightningCLI over memnav's modules.
+
+``fit`` with no ``--config`` runs the embedded CPU default (``memnav/lit/default.yaml``).
+Configs compose: ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import lightning as L
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.cli import LightningCLI
+
+from memnav.lit.callbacks import ReachabilityPictures, RunSummary, run_dir
+
+DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
+
+
+class MemnavCLI(LightningCLI):
+    def add_arguments_to_parser(self, parser):
+        # added as CLI callbacks, so a user's --trainer.callbacks cannot drop them; pictures
+        # come first: their statistics go into the summary written after them
+        parser.add_lightning_class_args(ReachabilityPictures, "pictures")
+        parser.add_lightning_class_args(RunSummary, "summary")
+        parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
+        parser.set_defaults({"checkpoint.monitor": "val_acc", "checkpoint.mode": "max",
+                             "checkpoint.save_last": True,
+                             "checkpoint.filename": "best-{epoch}-{val_acc:.3f}"})
+
+
+def main(args: list[str] | None = None) -> MemnavCLI:
+    argv = list(sys.argv[1:] if args is None else args)
+    if argv[:1] == ["fit"] and not any(a == "--config" or a.startswith("--config=") for a in argv):
+        argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # the embedded default
+    from memnav.lit.reach_data import ReachabilityData
+    from memnav.lit.reachability import ReachabilityModule
+
+    cli = MemnavCLI(ReachabilityModule, ReachabilityData, args=argv,
+                    trainer_defaults={"default_root_dir": "runs"},
+                    save_config_kwargs={"overwrite": True}, seed_everything_default=0)
+    trainer: L.Trainer = cli.trainer
+    if trainer.is_global_zero and cli.subcommand:
+        d = run_dir(trainer)
+        print(f"\nrun directory: {d}")
+        ckpt = trainer.checkpoint_callback
+        if cli.subcommand == "fit" and ckpt is not None:
+            print(f"  best checkpoint: {ckpt.best_model_path}")
+            print(f"  last checkpoint: {ckpt.last_model_path}")
+        print(f"  logs:            {d / 'metrics.csv'}")
+        if (d / "pictures").exists():
+            print(f"  pictures:        {d / 'pictures'}")
+        print(f"  summary:         {d / 'summary.json'}")
+    return cli
