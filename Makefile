@@ -35,6 +35,7 @@ test: venv
 bench: venv
 	$(PY) -m memnav.bench render --json runs/bench/render.json
 	$(PY) -m memnav.bench env --json runs/bench/env.json
+	$(PY) -m memnav.bench reach --json runs/bench/reach.json
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -92,3 +92,13 @@ def test_topdown_cli_draws_the_trajectory(tmp_path):
     for name, colour in [(n, np.array(COLOURS[n])) for n in ("path", "start", "goal", "obstacle")
                          ] + [("success region", tint)]:
         assert (np.abs(img.astype(int) - colour).sum(-1) < 10).sum() > 20, name
+
+
+def test_reach_benchmark_writes_its_json(tmp_path):
+    out = tmp_path / "reach.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "memnav.bench", "reach", "--json", str(out), "--configs", "cpu",
+         "--seconds", "0.5", "--batch", "4"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    r = json.loads(out.read_text())
+    assert r["cpu"]["pairs_per_s"] > 0 and r["cpu"]["no_augment_pairs_per_s"] > 0

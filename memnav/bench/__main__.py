@@ -1,4 +1,4 @@
-"""Entry point: ``python -m memnav.bench {render,env} [options]``."""
+"""Entry point: ``python -m memnav.bench {render,env,reach} [options]``."""
 
 from __future__ import annotations
 
@@ -27,6 +27,12 @@ def main(argv: list[str] | None = None) -> None:
     e.add_argument("--episodes", type=int, default=9000, help="episodes generated for timing")
     e.add_argument("--views", type=int, default=4)
     e.add_argument("--size", type=int, default=128, help="pixels per view side")
+    t = sub.add_parser("reach", help="stage 1 training pairs/s (model only)")
+    t.add_argument("--json", default="runs/bench/reach.json", help="where to write results")
+    t.add_argument("--configs", nargs="+", default=["cpu", "paper"], choices=["cpu", "paper"])
+    t.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    t.add_argument("--seconds", type=float, default=5.0)
+    t.add_argument("--batch", type=int, default=None, help="override the config's batch")
     args = p.parse_args(argv)
     # mujoco.Renderer (the render floor) fixes its GL backend when mujoco is first imported:
     # choose the backend before anything imports mujoco.
@@ -37,10 +43,14 @@ def main(argv: list[str] | None = None) -> None:
         from memnav.bench import render
 
         render.run(args)
-    else:
+    elif args.which == "env":
         from memnav.bench import env
 
         env.run(args)
+    else:
+        from memnav.bench import reach
+
+        reach.run(args)
 
 
 if __name__ == "__main__":
