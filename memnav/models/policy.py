@@ -1,0 +1,150 @@
+"""Recurrent actor-critic with attention over memory (paper §IV-B, Fig. 2).
+
+Current observation: every view through the shared encoder, concatenated, a fully connected
+layer, then a 2-layer LSTM also fed an embedding of the previous action -> w_obs. Goal: the
+same encoder with its views summed -> w_goal. w_joint = [w_obs, w_goal]. Without memory the
+actor and critic read w_joint. With memory, z^0 = Linear(w_joint) attends over the memory
+vectors through N layers of multi-head attention + feed-forward (masks hide empty slots; a
+learned null slot keeps attention defined when memory is empty), and the heads read
+[w_joint, z^N]. A learned type embedding tells episodic from long-term slots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from memnav.models.encoder import PanoramaEncoder
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Policy sizes (paper defaults where the paper gives them)."""
+
+    backbone: str = "resnet18"
+    """Per-view encoder: 'resnet18' (paper) or 'small' (CPU)."""
+    norm: str = "group"
+    """GroupNorm: BatchNorm statistics drift between acting and updating in RL."""
+    views: int = 4
+    hidden: int = 512
+    """Size of the fully connected layer and of the LSTM."""
+    lstm_layers: int = 2
+    num_actions: int = 4
+    action_embed: int = 32
+    memory: bool = False
+    """Attend over memory (episodic and, if given, long-term slots)."""
+    memory_dim: int = 512
+    """Size of stored memory embeddings (the stage-1 g output)."""
+    attention_layers: int = 4
+    heads: int = 4
+    d_model: int = 256
+
+
+class MemoryAttention(nn.Module):
+    """N layers of (multi-head attention over memory -> feed-forward), post-norm residuals."""
+
+    def __init__(self, d_model: int, heads: int, layers: int, memory_dim: int, types: int = 2):
+        super().__init__()
+        self.kv = nn.Linear(memory_dim, d_model)
+        self.type_embed = nn.Embedding(types, d_model)
+        self.null = nn.Parameter(torch.zeros(1, 1, d_model))  # always-valid slot
+        self.attn = nn.ModuleList(nn.MultiheadAttention(d_model, heads, batch_first=True)
+                                  for _ in range(layers))
+        self.ff = nn.ModuleList(nn.Sequential(nn.Linear(d_model, 2 * d_model), nn.ReLU(),
+                                              nn.Linear(2 * d_model, d_model))
+                                for _ in range(layers))
+        self.n1 = nn.ModuleList(nn.LayerNorm(d_model) for _ in range(layers))
+        self.n2 = nn.ModuleList(nn.LayerNorm(d_model) for _ in range(layers))
+
+    def forward(self, z: torch.Tensor, memory: torch.Tensor, valid: torch.Tensor,
+                kind: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``z`` (B, d), memory (B, S, M), valid (B, S) bool, kind (B, S) long ->
+        (z^N (B, d), attention weights of the last layer over the S slots (B, S))."""
+        b = z.shape[0]
+        kv = self.kv(memory) + self.type_embed(kind)
+        kv = torch.cat([self.null.expand(b, 1, -1), kv], 1)
+        pad = torch.cat([torch.zeros(b, 1, dtype=torch.bool, device=z.device), ~valid], 1)
+        q = z.unsqueeze(1)
+        weights = None
+        for attn, ff, n1, n2 in zip(self.attn, self.ff, self.n1, self.n2):
+            out, weights = attn(q, kv, kv, key_padding_mask=pad, need_weights=True)
+            q = n1(q + out)
+            q = n2(q + ff(q))
+        return q.squeeze(1), weights.squeeze(1)[:, 1:]
+
+
+class ActorCritic(nn.Module):
+    """Args: ``config`` (PolicyConfig)."""
+
+    def __init__(self, config: PolicyConfig | None = None):
+        super().__init__()
+        c = self.config = config or PolicyConfig()
+        self.encoder = PanoramaEncoder(c.backbone, c.norm, aggregation="none", views=c.views)
+        d = self.encoder.out_dim
+        self.obs_fc = nn.Sequential(nn.Linear(c.views * d, c.hidden), nn.ReLU())
+        self.prev_action = nn.Embedding(c.num_actions + 1, c.action_embed)  # +1: "no action"
+        self.lstm = nn.LSTM(c.hidden + c.action_embed, c.hidden, c.lstm_layers)
+        joint = c.hidden + d
+        self.attention = None
+        if c.memory:
+            self.z0 = nn.Linear(joint, c.d_model)
+            self.attention = MemoryAttention(c.d_model, c.heads, c.attention_layers, c.memory_dim)
+            joint += c.d_model
+        self.actor = nn.Linear(joint, c.num_actions)
+        self.critic = nn.Linear(joint, 1)
+
+    def initial_state(self, batch: int, device=None) -> tuple[torch.Tensor, torch.Tensor]:
+        c = self.config
+        z = torch.zeros(c.lstm_layers, batch, c.hidden, device=device)
+        return z, z.clone()
+
+    def _encode(self, rgb: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        feats = self.encoder(rgb)  # (B, V, D)
+        return self.obs_fc(feats.flatten(1)), self.encoder(goal).sum(1)
+
+    def forward(self, rgb, goal, prev_action, state, not_done, memory=None):
+        """One step per env, or a sequence (leading T dimension) for the PPO update.
+
+        Args:
+            rgb, goal: uint8 panoramas ``([T,] B, V, H, W, 3)``.
+            prev_action: ``([T,] B)`` long, ``num_actions`` meaning none (episode start).
+            state: LSTM (h, c) at the first step, each ``(layers, B, hidden)``.
+            not_done: ``([T,] B)`` float, 0 where an episode starts (resets the LSTM).
+            memory: optional (embeddings ``([T,] B, S, M)``, valid ``([T,] B, S)``,
+                kind ``([T,] B, S)``) as stored at act time.
+        Returns: logits ``([T,] B, A)``, values ``([T,] B)``, new state, attention weights
+        ``([T,] B, S)`` or None.
+        """
+        seq = rgb.dim() == 6
+        if not seq:
+            rgb, goal, prev_action, not_done = (x.unsqueeze(0) for x in (rgb, goal, prev_action,
+                                                                          not_done))
+            if memory is not None:
+                memory = tuple(m.unsqueeze(0) for m in memory)
+        t, b = rgb.shape[:2]
+        w_in, w_goal = self._encode(rgb.flatten(0, 1), goal.flatten(0, 1))
+        x = torch.cat([w_in, self.prev_action(prev_action.flatten())], -1).view(t, b, -1)
+        h, c = state
+        outs = []
+        for k in range(t):  # step the LSTM, zeroing its state where an episode starts
+            mask = not_done[k].view(1, b, 1)
+            out, (h, c) = self.lstm(x[k:k + 1], (h * mask, c * mask))
+            outs.append(out)
+        w_obs = torch.cat(outs).flatten(0, 1)
+        joint = torch.cat([w_obs, w_goal], -1)
+        weights = None
+        if self.attention is not None:
+            if memory is None:
+                raise ValueError("this policy attends over memory: pass memory=(emb, valid, kind)")
+            emb, valid, kind = (m.flatten(0, 1) for m in memory)
+            z, weights = self.attention(self.z0(joint), emb, valid, kind)
+            joint = torch.cat([joint, z], -1)
+            weights = weights.view(t, b, -1)
+        logits = self.actor(joint).view(t, b, -1)
+        values = self.critic(joint).view(t, b)
+        if not seq:
+            logits, values = logits[0], values[0]
+            weights = None if weights is None else weights[0]
+        return logits, values, (h, c), weights

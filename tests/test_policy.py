@@ -1,0 +1,67 @@
+import torch
+
+from memnav.models.policy import ActorCritic, PolicyConfig
+
+SMALL = dict(backbone="small", hidden=64, action_embed=8, memory_dim=16, d_model=32,
+             attention_layers=2, heads=4)
+
+
+def _batch(t=None, b=3, s=5, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    lead = (b,) if t is None else (t, b)
+    pano = lambda: torch.randint(0, 256, lead + (4, 32, 32, 3), dtype=torch.uint8, generator=g)  # noqa
+    memory = (torch.randn(lead + (s, 16), generator=g), torch.rand(lead + (s,), generator=g) < 0.6,
+              torch.randint(0, 2, lead + (s,), generator=g))
+    return pano(), pano(), torch.randint(0, 5, lead, generator=g), torch.ones(lead), memory
+
+
+def test_shapes_with_and_without_memory():
+    for memory in (False, True):
+        net = ActorCritic(PolicyConfig(**SMALL, memory=memory)).eval()
+        rgb, goal, prev, nd, mem = _batch()
+        logits, values, (h, c), w = net(rgb, goal, prev, net.initial_state(3), nd,
+                                        mem if memory else None)
+        assert logits.shape == (3, 4) and values.shape == (3,) and h.shape == (2, 3, 64)
+        assert (w is not None) == memory and (not memory or w.shape == (3, 5))
+
+
+def test_masked_slots_have_no_effect():
+    net = ActorCritic(PolicyConfig(**SMALL, memory=True)).eval()
+    rgb, goal, prev, nd, (emb, valid, kind) = _batch()
+    state = net.initial_state(3)
+    with torch.no_grad():
+        a = net(rgb, goal, prev, state, nd, (emb, valid, kind))
+        garbage = torch.where(valid.unsqueeze(-1), emb, torch.randn_like(emb) * 100)
+        b = net(rgb, goal, prev, state, nd, (garbage, valid, kind))
+        empty = net(rgb, goal, prev, state, nd, (emb, torch.zeros_like(valid), kind))
+    assert torch.allclose(a[0], b[0], atol=1e-5) and torch.allclose(a[1], b[1], atol=1e-5)
+    assert torch.isfinite(empty[0]).all()  # an empty memory is fine (null slot)
+    assert torch.all(a[3][~valid] == 0)
+
+
+def test_sequence_recompute_equals_step_by_step():
+    torch.manual_seed(0)
+    net = ActorCritic(PolicyConfig(**SMALL, memory=True)).eval()
+    t, b = 4, 3
+    rgb, goal, prev, nd, mem = _batch(t=t, b=b)
+    nd[2, 1] = 0.0  # env 1 starts a new episode at step 2
+    state0 = (torch.randn(2, b, 64), torch.randn(2, b, 64))
+    with torch.no_grad():
+        seq_logits, seq_values, _, _ = net(rgb, goal, prev, state0, nd, mem)
+        state, logits, values = state0, [], []
+        for k in range(t):
+            lg, v, state, _ = net(rgb[k], goal[k], prev[k], state, nd[k], tuple(m[k] for m in mem))
+            logits.append(lg)
+            values.append(v)
+    assert torch.allclose(seq_logits, torch.stack(logits), atol=1e-5)
+    assert torch.allclose(seq_values, torch.stack(values), atol=1e-5)
+
+
+def test_episode_start_resets_the_lstm():
+    net = ActorCritic(PolicyConfig(**SMALL)).eval()
+    rgb, goal, prev, _, _ = _batch(b=2)
+    random_state = (torch.randn(2, 2, 64), torch.randn(2, 2, 64))
+    with torch.no_grad():
+        a = net(rgb, goal, prev, random_state, torch.zeros(2))
+        b = net(rgb, goal, prev, net.initial_state(2), torch.ones(2))
+    assert torch.allclose(a[0], b[0], atol=1e-6)
