@@ -25,23 +25,36 @@ class _Make:
         return ImageNavEnv(self.config)
 
 
-def worker_configs(config: ImageNavConfig, num_envs: int) -> list[ImageNavConfig]:
-    """One config per worker: its scene shard (if there are enough scenes) and its index."""
+def worker_configs(config: ImageNavConfig, num_envs: int, rank: int = 0, world_size: int = 1
+                   ) -> list[ImageNavConfig]:
+    """One config per worker of this rank: its scene shard (when there are at least as many
+    scenes as workers over all ranks) and a globally unique worker index."""
     if num_envs < 1:
         raise ValueError(f"num_envs: must be >= 1, got {num_envs}")
+    total = num_envs * world_size
     scenes = tuple(config.scenes)
-    shard = config.episodes_file is None and len(scenes) >= num_envs
-    return [replace(config, worker_index=k, scenes=scenes[k::num_envs] if shard else scenes)
-            for k in range(num_envs)]
+    shard = config.episodes_file is None and len(scenes) >= total
+    out = []
+    for k in range(num_envs):
+        g = rank * num_envs + k
+        out.append(replace(config, worker_index=g, scenes=scenes[g::total] if shard else scenes))
+    return out
 
 
 def make_vector_env(num_envs: int, config: ImageNavConfig | None = None,
-                    context: str | None = None, shared_memory: bool = True
-                    ) -> gym.vector.AsyncVectorEnv:
+                    context: str | None = None, shared_memory: bool = True, rank: int = 0,
+                    world_size: int = 1, asynchronous: bool = True) -> gym.vector.VectorEnv:
     """``num_envs`` ImageNav workers; ``context`` is 'fork', 'spawn' or None (default).
 
-    Reset it with ``seed=s`` to give worker ``k`` the seed ``s + k``.
+    Episodes that end are reset in the same step (``SAME_STEP``): the returned observation
+    starts the next episode, and ``info["final_info"]`` holds the finished one's metrics.
+    ``rank``/``world_size`` give each DDP rank its own scenes and episode streams.
+    ``asynchronous=False`` runs the envs in this process (tests, debugging).
     """
-    configs = worker_configs(config or ImageNavConfig(), num_envs)
-    return gym.vector.AsyncVectorEnv([_Make(c) for c in configs], shared_memory=shared_memory,
-                                     context=context)
+    configs = worker_configs(config or ImageNavConfig(), num_envs, rank, world_size)
+    fns = [_Make(c) for c in configs]
+    mode = gym.vector.AutoresetMode.SAME_STEP
+    if not asynchronous:
+        return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
+    return gym.vector.AsyncVectorEnv(fns, shared_memory=shared_memory, context=context,
+                                     autoreset_mode=mode)

@@ -1,0 +1,289 @@
+"""Stage 2: PPO for the memory-augmented policy, as a LightningModule (manual optimisation).
+
+One training step = one rollout of ``rollout_steps`` steps in ``num_envs`` envs, then
+``ppo_epochs`` passes over minibatches split *by environment*, so every minibatch holds whole
+sequences: the LSTM is recomputed from the stored initial state with the stored done masks,
+and attention from the memory contents stored at act time, so the update sees exactly what
+the agent saw. Augmentation is drawn at act time and independently again at update time
+(paper §V-A). Under DDP every rank runs its own envs and the same number of backward passes;
+Lightning all-reduces the gradients (DD-PPO). Lightning's ``global_step`` (and so
+``max_steps``) counts optimiser steps: ``ppo_epochs * num_minibatches`` per update.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import lightning as L
+import numpy as np
+import torch
+from torch.distributions import Categorical
+from torch.utils.data import DataLoader
+
+from memnav.envs.episodes import SceneSplits
+from memnav.envs.imagenav import ImageNavConfig
+from memnav.envs.render import CameraConfig
+from memnav.envs.vector import make_vector_env
+from memnav.lit.gae import gae
+from memnav.models.augment import PanoramaAugment
+from memnav.models.encoder import PanoramaEncoder
+from memnav.models.memory import MemoryConfig, NoveltyMemory
+from memnav.models.policy import ActorCritic, PolicyConfig
+
+
+@dataclass
+class Rollout:
+    """What one rollout stores, ``(T, N, ...)`` per step, plus the LSTM state at its start."""
+
+    rgb: torch.Tensor
+    goal: torch.Tensor
+    prev_action: torch.Tensor
+    not_done: torch.Tensor
+    actions: torch.Tensor
+    logprobs: torch.Tensor
+    values: torch.Tensor
+    rewards: torch.Tensor
+    dones: torch.Tensor
+    state0: tuple[torch.Tensor, torch.Tensor]
+    memory: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None
+    last_value: torch.Tensor
+
+
+class PPOModule(L.LightningModule):
+    """Args:
+        backbone: per-view encoder, ``"resnet18"`` (paper) or ``"small"``.
+        size: pixels per view side. views: views per panorama.
+        hidden: FC/LSTM width (paper 512).
+        memory: ``"none"``, ``"episodic"`` or ``"long_term"`` (episodic + long-term).
+        reachability_checkpoint: stage-1 checkpoint whose frozen g/f fill the memory.
+        threshold: memory novelty threshold τ.
+        augment: per-view augmentation at act and update time.
+        num_envs: envs per rank. rollout_steps: steps per rollout (paper 64).
+        ppo_epochs: passes per rollout (paper 2). num_minibatches: env groups per pass.
+        lr: Adam learning rate (paper 9e-5). gamma, gae_lambda: returns.
+        clip: PPO ratio clip. value_coef, entropy_coef: loss weights. max_grad_norm: clipping.
+        train_scenes: houses of the train split. episodes_per_scene: consecutive episodes.
+        difficulties: episode bins. max_steps: episode step limit.
+        vector_context: multiprocessing context for env workers (None: platform default);
+            ``"sync"`` runs envs in this process.
+    """
+
+    def __init__(self, backbone: str = "resnet18", size: int = 128, views: int = 4,
+                 hidden: int = 512, memory: str = "none",
+                 reachability_checkpoint: str | None = None, threshold: float = 0.5,
+                 augment: bool = True, num_envs: int = 4, rollout_steps: int = 64,
+                 ppo_epochs: int = 2, num_minibatches: int = 2, lr: float = 9e-5,
+                 gamma: float = 0.99, gae_lambda: float = 0.95, clip: float = 0.2,
+                 value_coef: float = 0.5, entropy_coef: float = 0.01, max_grad_norm: float = 0.5,
+                 train_scenes: int = 72, episodes_per_scene: int = 100,
+                 difficulties: tuple[str, ...] = ("easy", "medium", "hard"),
+                 max_steps: int = 500, vector_context: str | None = None):
+        super().__init__()
+        if memory not in ("none", "episodic", "long_term"):
+            raise ValueError(f"memory: expected 'none', 'episodic' or 'long_term', got {memory!r}")
+        if memory != "none" and not reachability_checkpoint:
+            raise ValueError("memory needs reachability_checkpoint (a stage-1 checkpoint)")
+        if num_envs % num_minibatches:
+            raise ValueError(f"num_envs={num_envs} must be divisible by "
+                             f"num_minibatches={num_minibatches}")
+        self.save_hyperparameters()
+        self.automatic_optimization = False
+        self.reach = None
+        mem_dim = 512
+        if memory != "none":
+            from memnav.lit.reachability import ReachabilityModule
+
+            stage1 = ReachabilityModule.load_from_checkpoint(reachability_checkpoint,
+                                                             map_location="cpu")
+            self.reach = stage1.net.eval().requires_grad_(False)
+            mem_dim = self.reach.embed_dim
+        self.policy = ActorCritic(PolicyConfig(backbone=backbone, views=views, hidden=hidden,
+                                               memory=memory != "none", memory_dim=mem_dim))
+        self.augment = PanoramaAugment(enabled=augment)
+        self.stats = {k: deque(maxlen=100) for k in ("success", "spl", "soft_spl",
+                                                     "distance_to_goal", "episode_length")}
+        self.env_steps = 0
+        self._envs = None
+
+    # ------------------------------------------------------------------ environments
+
+    def env_config(self) -> ImageNavConfig:
+        h = self.hparams
+        return ImageNavConfig(scenes=tuple(SceneSplits(train=h.train_scenes).scene_ids("train")),
+                              episodes_per_scene=h.episodes_per_scene,
+                              difficulties=tuple(h.difficulties), max_steps=h.max_steps,
+                              camera=CameraConfig(views=h.views, height=h.size, width=h.size))
+
+    def _start_envs(self) -> None:
+        h = self.hparams
+        rank, world = self.global_rank, max(1, self.trainer.world_size if self._trainer else 1)
+        self._envs = make_vector_env(h.num_envs, self.env_config(), rank=rank, world_size=world,
+                                     context=None if h.vector_context == "sync" else h.vector_context,
+                                     asynchronous=h.vector_context != "sync")
+        obs, info = self._envs.reset(seed=1000 * rank)
+        n = h.num_envs
+        self._obs = self._to_tensor(obs)
+        self._state = self.policy.initial_state(n, self.device)
+        self._prev_action = torch.full((n,), self.policy.config.num_actions, device=self.device)
+        self._not_done = torch.zeros(n, device=self.device)  # 0: an episode starts
+        self._scene = list(info["scene_id"])
+        self._memory = None
+        if self.reach is not None:
+            cfg = MemoryConfig(threshold=h.threshold,
+                               long_term_capacity=100 if h.memory == "long_term" else 0)
+            self._memory = NoveltyMemory(self.reach.to(self.device), n, cfg, self.device)
+            # invariant: the memories always include the current observation
+            self._memory.step(self._obs["rgb"], torch.ones(n, dtype=torch.bool, device=self.device),
+                              torch.ones(n, dtype=torch.bool, device=self.device))
+        self._ep_len = np.zeros(n, int)
+
+    def _to_tensor(self, obs: dict) -> dict[str, torch.Tensor]:
+        return {k: torch.as_tensor(v, device=self.device) for k, v in obs.items()}
+
+    def teardown(self, stage: str) -> None:
+        if self._envs is not None:
+            self._envs.close()
+            self._envs = None
+
+    def train_dataloader(self):
+        # each item is one update; the data themselves come from the envs
+        return DataLoader(range(10 ** 9), batch_size=1)
+
+    # ------------------------------------------------------------------ acting
+
+    def _aug(self, pano: torch.Tensor) -> torch.Tensor:
+        """Float (.., V, 3, H, W) panoramas, augmented per view when enabled."""
+        lead = pano.shape[:-4]
+        x = PanoramaEncoder.to_float(pano.reshape(-1, *pano.shape[-4:]))
+        return self.augment(x).reshape(*lead, *x.shape[1:])
+
+    @torch.no_grad()
+    def collect(self) -> Rollout:
+        h = self.hparams
+        t_len, n = h.rollout_steps, h.num_envs
+        buf = {k: [] for k in ("rgb", "goal", "prev_action", "not_done", "actions", "logprobs",
+                               "values", "rewards", "dones", "memory")}
+        state0 = tuple(s.clone() for s in self._state)
+        for _ in range(t_len):
+            obs = self._obs
+            memory = None if self._memory is None else self._memory.contents()
+            logits, value, self._state, _ = self.policy(
+                self._aug(obs["rgb"]), self._aug(obs["goal"]), self._prev_action, self._state,
+                self._not_done, memory)
+            dist = Categorical(logits=logits)
+            action = dist.sample()
+            buf["rgb"].append(obs["rgb"])
+            buf["goal"].append(obs["goal"])
+            buf["prev_action"].append(self._prev_action)
+            buf["not_done"].append(self._not_done)
+            buf["actions"].append(action)
+            buf["logprobs"].append(dist.log_prob(action))
+            buf["values"].append(value)
+            buf["memory"].append(memory)
+            next_obs, reward, term, trunc, info = self._envs.step(action.cpu().numpy())
+            done = np.logical_or(term, trunc)
+            buf["rewards"].append(torch.as_tensor(reward, dtype=torch.float32, device=self.device))
+            buf["dones"].append(torch.as_tensor(done, dtype=torch.float32, device=self.device))
+            self._record(done, info)
+            self._obs = self._to_tensor(next_obs)
+            done_t = torch.as_tensor(done, device=self.device)
+            self._prev_action = torch.where(
+                done_t, torch.full_like(action, self.policy.config.num_actions), action)
+            self._not_done = 1.0 - buf["dones"][-1]
+            if self._memory is not None:
+                scenes = list(info["scene_id"])
+                switch = torch.tensor([a != b for a, b in zip(scenes, self._scene)],
+                                      device=self.device)
+                self._scene = scenes
+                self._memory.step(self._obs["rgb"], done_t, switch)
+        self.env_steps += t_len * n
+        memory = None if self._memory is None else self._memory.contents()
+        _, last_value, _, _ = self.policy(self._aug(self._obs["rgb"]), self._aug(self._obs["goal"]),
+                                          self._prev_action, self._state, self._not_done, memory)
+        mem = None
+        if buf["memory"][0] is not None:
+            mem = tuple(torch.stack([m[k] for m in buf["memory"]]) for k in range(3))
+        stack = {k: torch.stack(v) for k, v in buf.items() if k != "memory"}
+        return Rollout(**stack, state0=state0, memory=mem, last_value=last_value)
+
+    def _record(self, done: np.ndarray, info: dict) -> None:
+        self._ep_len += 1
+        if not done.any():
+            return
+        final = info.get("final_info", {})
+        for i in np.flatnonzero(done):
+            for k in ("success", "spl", "soft_spl", "distance_to_goal"):
+                if k in final:
+                    self.stats[k].append(float(final[k][i]))
+            self.stats["episode_length"].append(int(self._ep_len[i]))
+            self._ep_len[i] = 0
+
+    # ------------------------------------------------------------------ learning
+
+    def evaluate(self, ro: Rollout, envs: torch.Tensor):
+        """Log-probs, entropy and values of the stored actions of ``envs``, recomputed over
+        their whole sequences (fresh augmentation)."""
+        pick = lambda x: x[:, envs]  # noqa: E731
+        memory = None if ro.memory is None else tuple(pick(m) for m in ro.memory)
+        state = tuple(s[:, envs] for s in ro.state0)
+        logits, values, _, _ = self.policy(self._aug(pick(ro.rgb)), self._aug(pick(ro.goal)),
+                                           pick(ro.prev_action), state, pick(ro.not_done), memory)
+        dist = Categorical(logits=logits)
+        return dist.log_prob(pick(ro.actions)), dist.entropy(), values
+
+    def ppo_loss(self, ro: Rollout, envs: torch.Tensor, adv: torch.Tensor, ret: torch.Tensor):
+        h = self.hparams
+        logprob, entropy, value = self.evaluate(ro, envs)
+        ratio = torch.exp(logprob - ro.logprobs[:, envs])
+        a = adv[:, envs]
+        a = (a - a.mean()) / (a.std() + 1e-8)
+        policy_loss = -torch.min(ratio * a, ratio.clamp(1 - h.clip, 1 + h.clip) * a).mean()
+        value_loss = 0.5 * (value - ret[:, envs]).pow(2).mean()
+        entropy = entropy.mean()
+        loss = policy_loss + h.value_coef * value_loss - h.entropy_coef * entropy
+        stats = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy,
+                 "ratio": ratio.mean(), "clip_frac": ((ratio - 1).abs() > h.clip).float().mean()}
+        for k, v in stats.items():
+            if not torch.isfinite(v):
+                raise FloatingPointError(
+                    f"PPO {k} is {v.item()}: advantages {a.min().item():.3g}..{a.max().item():.3g}"
+                    f", ratio {ratio.min().item():.3g}..{ratio.max().item():.3g}, values "
+                    f"{value.min().item():.3g}..{value.max().item():.3g}")
+        return loss, stats
+
+    def training_step(self, batch, batch_idx):
+        if self._envs is None:
+            self._start_envs()
+        h = self.hparams
+        t0 = time.perf_counter()
+        ro = self.collect()
+        t_sim = time.perf_counter() - t0
+        adv, ret = gae(ro.rewards, ro.values, ro.dones, ro.last_value, h.gamma, h.gae_lambda)
+        opt = self.optimizers()
+        for _ in range(h.ppo_epochs):
+            for envs in torch.randperm(h.num_envs, device=self.device).chunk(h.num_minibatches):
+                loss, stats = self.ppo_loss(ro, envs, adv, ret)
+                opt.zero_grad()
+                self.manual_backward(loss)
+                self.clip_gradients(opt, gradient_clip_val=h.max_grad_norm,
+                                    gradient_clip_algorithm="norm")
+                opt.step()
+        dt = time.perf_counter() - t0
+        for k, v in stats.items():
+            self.log(f"train/{k}", v)
+        self.log("env_steps", float(self.env_steps))
+        self.log("env_steps_per_s", h.rollout_steps * h.num_envs / dt, prog_bar=True)
+        self.log("sim_share", t_sim / dt)
+        for k, q in self.stats.items():
+            if q:
+                self.log(f"train_{k}", float(np.mean(q)), prog_bar=k in ("success", "spl"))
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.policy.parameters(), lr=self.hparams.lr, eps=1e-5)
+
+    @property
+    def rolling(self) -> dict[str, float]:
+        return {k: float(np.mean(q)) if q else math.nan for k, q in self.stats.items()}

@@ -1,0 +1,72 @@
+import lightning as L
+import pytest
+import torch
+
+from memnav.lit.ppo import PPOModule
+from memnav.lit.reachability import ReachabilityModule
+
+TINY = dict(backbone="small", size=32, hidden=32, num_envs=2, rollout_steps=6, ppo_epochs=1,
+            num_minibatches=2, train_scenes=2, episodes_per_scene=2, difficulties=("easy",),
+            max_steps=4, vector_context="sync")
+
+
+@pytest.fixture(scope="module")
+def stage1_ckpt(tmp_path_factory):
+    m = ReachabilityModule(backbone="small", norm="group", hidden=32)
+    path = tmp_path_factory.mktemp("stage1") / "reach.ckpt"
+    torch.save({"state_dict": m.state_dict(), "hyper_parameters": dict(m.hparams),
+                "pytorch-lightning_version": L.__version__}, path)
+    return str(path)
+
+
+@pytest.mark.parametrize("memory", ["none", "episodic", "long_term"])
+def test_update_recomputes_act_time_outputs(memory, stage1_ckpt):
+    torch.manual_seed(0)
+    m = PPOModule(**TINY, memory=memory, augment=False,
+                  reachability_checkpoint=stage1_ckpt if memory != "none" else None)
+    m.policy.eval()  # GroupNorm has no batch statistics, but be explicit
+    m._start_envs()
+    ro = m.collect()
+    assert ro.rgb.shape[:2] == (6, 2) and ro.dones.sum() > 0  # episodes of 4 steps end
+    logprob, entropy, value = m.evaluate(ro, torch.arange(2))
+    assert torch.allclose(logprob, ro.logprobs, atol=1e-5)
+    assert torch.allclose(value, ro.values, atol=1e-5)
+    assert torch.allclose(torch.exp(logprob - ro.logprobs), torch.ones_like(logprob), atol=1e-5)
+    if memory != "none":
+        emb, valid, kind = ro.memory
+        assert valid[0].any(1).all(), "the first observation is always stored"
+        assert (kind == 1).any() == (memory == "long_term")
+    m.teardown("fit")
+
+
+def test_augmentation_is_redrawn_at_update_time():
+    torch.manual_seed(0)
+    m = PPOModule(**TINY, augment=True)
+    m._start_envs()
+    ro = m.collect()
+    logprob, _, _ = m.evaluate(ro, torch.arange(2))
+    assert not torch.allclose(logprob, ro.logprobs, atol=1e-4)
+    m.teardown("fit")
+
+
+def test_two_updates_with_lightning():
+    torch.manual_seed(0)
+    m = PPOModule(**TINY, augment=True)
+    before = [p.detach().clone() for p in m.policy.parameters()]
+    # Lightning counts optimiser steps: ppo_epochs x num_minibatches per update
+    trainer = L.Trainer(max_steps=2 * 1 * 2, accelerator="cpu", logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False)
+    trainer.fit(m)
+    assert m.env_steps == 2 * 6 * 2
+    changed = [not torch.equal(a, b) for a, b in zip(before, m.policy.parameters())]
+    assert sum(changed) > len(changed) // 2
+    metrics = trainer.callback_metrics
+    assert "env_steps_per_s" in metrics and "train/entropy" in metrics
+    assert len(m.stats["episode_length"]) > 0
+
+
+def test_bad_options():
+    with pytest.raises(ValueError, match="reachability_checkpoint"):
+        PPOModule(**TINY, memory="episodic")
+    with pytest.raises(ValueError, match="divisible"):
+        PPOModule(**{**TINY, "num_envs": 3})
