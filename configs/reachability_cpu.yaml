@@ -12,29 +12,38 @@ trainer:
     class_path: lightning.pytorch.loggers.CSVLogger
     init_args: {save_dir: runs, name: reachability_cpu}
 model:
-  backbone: small
-  norm: batch
-  views: 4
-  hidden: 512
-  lr: 0.001
-  momentum: 0.9
-  weight_decay: 1.0e-07
-  augment: true
-  threshold: 0.5
-  optimizer: adam
-  pair_features: symmetric
+  class_path: memnav.lit.reachability.ReachabilityModule
+  init_args:
+    backbone: small
+    norm: batch
+    views: 4
+    hidden: 512
+    lr: 0.001
+    momentum: 0.9
+    weight_decay: 1.0e-07
+    augment: true
+    threshold: 0.5
+    optimizer: adam
+    pair_features: symmetric
 data:
-  train_scenes: 6
-  val_scenes: 2
-  test_scenes: 2
-  steps: 600
-  k: 10
-  negative_gap: 50
-  pairs: 600
-  views: 4
-  size: 64
-  batch_size: 64
-  num_workers: 0
+  class_path: memnav.lit.reach_data.ReachabilityData
+  init_args:
+    train_scenes: 6
+    val_scenes: 2
+    test_scenes: 2
+    steps: 600
+    k: 10
+    negative_gap: 50
+    pairs: 600
+    views: 4
+    size: 64
+    batch_size: 64
+    num_workers: 0
 pictures:
   n_points: 2000
   references: 10
+checkpoint:
+  monitor: val_acc
+  mode: max
+  save_last: true
+  filename: best-{epoch}-{val_acc:.3f}

@@ -70,3 +70,38 @@ def test_bad_options():
         PPOModule(**TINY, memory="episodic")
     with pytest.raises(ValueError, match="divisible"):
         PPOModule(**{**TINY, "num_envs": 3})
+
+
+VARIANTS = ["rl_baseline", "data_aug", "ep_memory", "lt_memory"]
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_every_cpu_variant_trains_two_steps(variant, stage1_ckpt, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    args = [sys.executable, "-m", "memnav.lit", "fit", "--config",
+            f"configs/ppo/{variant}_cpu.yaml", "--trainer.max_steps", "2",
+            "--model.num_envs", "2", "--model.rollout_steps", "8", "--model.size", "32",
+            "--model.reachability_checkpoint", stage1_ckpt,
+            "--trainer.logger.init_args.save_dir", str(tmp_path)]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=root)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = (tmp_path / f"ppo_{variant}_cpu" / "version_0" / "summary.json")
+    assert summary.exists(), proc.stdout[-2000:]
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_paper_configs_parse(variant):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    out = subprocess.run([sys.executable, "-m", "memnav.lit", "fit", "--config",
+                          f"configs/ppo/{variant}.yaml", "--config", "configs/trainer/ddp.yaml",
+                          "--print_config"], capture_output=True, text=True, timeout=120, cwd=root)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "backbone: resnet18" in out.stdout and "max_env_steps: 500000000" in out.stdout

@@ -73,7 +73,10 @@ class ReachabilityPictures(L.Callback):
         self.n_points, self.references, self.enabled = n_points, references, enabled
 
     def on_fit_end(self, trainer, pl_module):
-        if not (self.enabled and trainer.is_global_zero):
+        from memnav.lit.reachability import ReachabilityModule
+
+        if not (self.enabled and trainer.is_global_zero
+                and isinstance(pl_module, ReachabilityModule)):
             return
         from memnav.lit.reach_pictures import reachability_pictures
 

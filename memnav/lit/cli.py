@@ -1,7 +1,10 @@
 """``python -m memnav.lit {fit,validate,test}``: LightningCLI over memnav's modules.
 
-``fit`` with no ``--config`` runs the embedded CPU default (``memnav/lit/default.yaml``).
-Configs compose: ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
+Configs pick the module by ``class_path`` (``memnav.lit.reachability.ReachabilityModule``
+with ``ReachabilityData`` for stage 1, ``memnav.lit.ppo.PPOModule`` for stage 2, which
+builds its own environments). ``fit`` with no ``--config`` runs the embedded CPU default
+(``memnav/lit/default.yaml``). Configs compose:
+``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
 """
 
 from __future__ import annotations
@@ -25,19 +28,16 @@ class MemnavCLI(LightningCLI):
         parser.add_lightning_class_args(ReachabilityPictures, "pictures")
         parser.add_lightning_class_args(RunSummary, "summary")
         parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
-        parser.set_defaults({"checkpoint.monitor": "val_acc", "checkpoint.mode": "max",
-                             "checkpoint.save_last": True,
-                             "checkpoint.filename": "best-{epoch}-{val_acc:.3f}"})
+        parser.set_defaults({"checkpoint.save_last": True})
 
 
 def main(args: list[str] | None = None) -> MemnavCLI:
     argv = list(sys.argv[1:] if args is None else args)
     if argv[:1] == ["fit"] and not any(a == "--config" or a.startswith("--config=") for a in argv):
         argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # the embedded default
-    from memnav.lit.reach_data import ReachabilityData
-    from memnav.lit.reachability import ReachabilityModule
-
-    cli = MemnavCLI(ReachabilityModule, ReachabilityData, args=argv,
+    sys.argv = sys.argv[:1]  # the arguments travel in ``args`` (possibly with the default)
+    # no datamodule class: `data` is an optional subclass (PPO builds its own environments)
+    cli = MemnavCLI(L.LightningModule, None, subclass_mode_model=True, args=argv,
                     trainer_defaults={"default_root_dir": "runs"},
                     save_config_kwargs={"overwrite": True}, seed_everything_default=0)
     trainer: L.Trainer = cli.trainer

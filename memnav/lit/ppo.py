@@ -69,6 +69,7 @@ class PPOModule(L.LightningModule):
         difficulties: episode bins. max_steps: episode step limit.
         vector_context: multiprocessing context for env workers (None: platform default);
             ``"sync"`` runs envs in this process.
+        max_env_steps: stop after this many env steps over all ranks (paper: 500M).
     """
 
     def __init__(self, backbone: str = "resnet18", size: int = 128, views: int = 4,
@@ -80,7 +81,8 @@ class PPOModule(L.LightningModule):
                  value_coef: float = 0.5, entropy_coef: float = 0.01, max_grad_norm: float = 0.5,
                  train_scenes: int = 72, episodes_per_scene: int = 100,
                  difficulties: tuple[str, ...] = ("easy", "medium", "hard"),
-                 max_steps: int = 500, vector_context: str | None = None):
+                 max_steps: int = 500, vector_context: str | None = None,
+                 max_env_steps: int | None = None):
         super().__init__()
         if memory not in ("none", "episodic", "long_term"):
             raise ValueError(f"memory: expected 'none', 'episodic' or 'long_term', got {memory!r}")
@@ -272,9 +274,12 @@ class PPOModule(L.LightningModule):
                                     gradient_clip_algorithm="norm")
                 opt.step()
         dt = time.perf_counter() - t0
+        world = max(1, self.trainer.world_size)
+        if h.max_env_steps and self.env_steps * world >= h.max_env_steps:
+            self.trainer.should_stop = True
         for k, v in stats.items():
             self.log(f"train/{k}", v)
-        self.log("env_steps", float(self.env_steps))
+        self.log("env_steps", float(self.env_steps * world))
         self.log("env_steps_per_s", h.rollout_steps * h.num_envs / dt, prog_bar=True)
         self.log("sim_share", t_sim / dt)
         for k, q in self.stats.items():
