@@ -21,7 +21,7 @@ import lightning as L
 import numpy as np
 import torch
 from torch.distributions import Categorical
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, IterableDataset
 
 from memnav.envs.episodes import SceneSplits
 from memnav.envs.imagenav import ImageNavConfig
@@ -32,6 +32,12 @@ from memnav.models.augment import PanoramaAugment
 from memnav.models.encoder import PanoramaEncoder
 from memnav.models.memory import MemoryConfig, NoveltyMemory
 from memnav.models.policy import ActorCritic, PolicyConfig
+
+
+class _Updates(IterableDataset):
+    def __iter__(self):
+        while True:
+            yield 0
 
 
 @dataclass
@@ -151,8 +157,10 @@ class PPOModule(L.LightningModule):
             self._envs = None
 
     def train_dataloader(self):
-        # each item is one update; the data themselves come from the envs
-        return DataLoader(range(10 ** 9), batch_size=1)
+        # each item is one update; the data themselves come from the envs. An endless
+        # IterableDataset: Lightning adds no DistributedSampler (which would materialise
+        # an index list per rank) and the length is set by max_steps / max_env_steps.
+        return DataLoader(_Updates(), batch_size=None)
 
     # ------------------------------------------------------------------ acting
 

@@ -1,0 +1,46 @@
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+
+SCRIPT = '''
+import sys, torch, lightning as L
+from memnav.lit.ppo import PPOModule
+
+class Dump(L.Callback):
+    def on_train_end(self, trainer, module):
+        flat = torch.cat([p.detach().flatten() for p in module.policy.parameters()])
+        torch.save({"params": flat, "env_steps": module.env_steps,
+                    "scenes": sorted(set(module._scene))}, f"{sys.argv[1]}/rank{trainer.global_rank}.pt")
+
+if __name__ == "__main__":
+    torch.manual_seed(0)
+    m = PPOModule(backbone="small", size=32, hidden=32, num_envs=2, rollout_steps=6,
+                  ppo_epochs=1, num_minibatches=2, train_scenes=4, episodes_per_scene=2,
+                  difficulties=("easy",), max_steps=4, vector_context="sync", augment=True)
+    trainer = L.Trainer(accelerator="cpu", devices=2, strategy="ddp", max_steps=4, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False, callbacks=[Dump()])
+    trainer.fit(m)
+'''
+
+
+def test_two_rank_ddp_keeps_parameters_identical(tmp_path):
+    script = tmp_path / "ddp_run.py"
+    script.write_text(SCRIPT)
+    proc = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True,
+                          text=True, timeout=600, cwd=Path(__file__).parents[1])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r0, r1 = (torch.load(tmp_path / f"rank{k}.pt") for k in (0, 1))
+    assert torch.equal(r0["params"], r1["params"]), "DDP all-reduce keeps ranks in sync"
+    assert r0["env_steps"] == r1["env_steps"] == 2 * 6 * 2  # same number of updates each
+    assert not set(r0["scenes"]) & set(r1["scenes"]), "each rank has its own houses"
+    # and training moved them away from the (shared) initialisation
+    torch.manual_seed(0)
+    from memnav.lit.ppo import PPOModule
+
+    init = PPOModule(backbone="small", size=32, hidden=32, num_envs=2, train_scenes=4,
+                     num_minibatches=2)
+    flat = torch.cat([p.detach().flatten() for p in init.policy.parameters()])
+    assert not torch.equal(flat, r0["params"])
