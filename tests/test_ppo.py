@@ -105,3 +105,62 @@ def test_paper_configs_parse(variant):
                           "--print_config"], capture_output=True, text=True, timeout=120, cwd=root)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "backbone: resnet18" in out.stdout and "max_env_steps: 500000000" in out.stdout
+
+
+def test_atomic_checkpoint_survives_a_failed_write(tmp_path, monkeypatch):
+    from memnav.lit.checkpoint_io import AtomicCheckpointIO
+
+    io = AtomicCheckpointIO()
+    path = tmp_path / "last.ckpt"
+    io.save_checkpoint({"step": 1}, path)
+
+    def broken_save(obj, f, *a, **k):
+        open(f, "wb").write(b"half a checkpoint")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(torch, "save", broken_save)
+    with pytest.raises(OSError):
+        io.save_checkpoint({"step": 2}, path)
+    monkeypatch.undo()
+    assert io.load_checkpoint(path)["step"] == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["last.ckpt"]
+
+
+def test_resume_continues_counters_and_curves(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    base = [sys.executable, "-m", "memnav.lit", "fit", "--config", "configs/ppo/data_aug_cpu.yaml",
+            "--model.num_envs", "2", "--model.rollout_steps", "8", "--model.size", "32",
+            "--trainer.logger.init_args.save_dir", str(tmp_path),
+            "--checkpoint.every_n_train_steps", "4", "--trainer.log_every_n_steps", "1"]
+    # one update = ppo_epochs (2) x num_minibatches (2) = 4 optimiser steps
+    first = subprocess.run(base + ["--trainer.max_steps", "4"], capture_output=True, text=True,
+                           timeout=300, cwd=root)
+    assert first.returncode == 0, first.stderr[-3000:]
+    run = tmp_path / "ppo_data_aug_cpu"
+    ckpt = run / "version_0" / "checkpoints" / "last.ckpt"
+    state = torch.load(ckpt, weights_only=False)
+    assert state["memnav"]["env_steps"] == 16 and state["global_step"] == 4
+    second = subprocess.run(base + ["--trainer.max_steps", "8", "--ckpt_path", str(ckpt)],
+                            capture_output=True, text=True, timeout=300, cwd=root)
+    assert second.returncode == 0, second.stderr[-3000:]
+    summary = json.loads((run / "version_1" / "summary.json").read_text())
+    assert summary["global_step"] == 8 and summary["env_steps"] == 32.0
+
+
+def test_cli_trainer_writes_checkpoints_atomically(tmp_path):
+    from pathlib import Path
+
+    from memnav.lit.checkpoint_io import AtomicCheckpointIO
+    from memnav.lit.cli import MemnavCLI
+
+    root = Path(__file__).parents[1]
+    cli = MemnavCLI(L.LightningModule, None, subclass_mode_model=True, run=False,
+                    args=["--config", str(root / "configs/ppo/rl_baseline_cpu.yaml"),
+                          "--trainer.logger.init_args.save_dir", str(tmp_path)])
+    assert isinstance(cli.trainer.strategy.checkpoint_io, AtomicCheckpointIO)
+    assert isinstance(cli.model, PPOModule)

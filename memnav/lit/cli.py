@@ -16,12 +16,19 @@ import lightning as L
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI
 
+from memnav.lit.checkpoint_io import AtomicCheckpointIO
 from memnav.lit.callbacks import ReachabilityPictures, RunSummary, run_dir
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
 
 
 class MemnavCLI(LightningCLI):
+    def instantiate_trainer(self, **kwargs) -> L.Trainer:
+        trainer = super().instantiate_trainer(**kwargs)
+        # set here rather than as a trainer default: it stays out of the saved config.yaml
+        trainer.strategy.checkpoint_io = AtomicCheckpointIO()
+        return trainer
+
     def add_arguments_to_parser(self, parser):
         # added as CLI callbacks, so a user's --trainer.callbacks cannot drop them; pictures
         # come first: their statistics go into the summary written after them

@@ -34,6 +34,11 @@ from memnav.models.memory import MemoryConfig, NoveltyMemory
 from memnav.models.policy import ActorCritic, PolicyConfig
 
 
+def _np_state_to_list() -> list:
+    name, keys, pos, has_gauss, cached = np.random.get_state()
+    return [name, keys.tolist(), int(pos), int(has_gauss), float(cached)]
+
+
 class _Updates(IterableDataset):
     def __iter__(self):
         while True:
@@ -293,6 +298,33 @@ class PPOModule(L.LightningModule):
         for k, q in self.stats.items():
             if q:
                 self.log(f"train_{k}", float(np.mean(q)), prog_bar=k in ("success", "spl"))
+
+    # ------------------------------------------------------------------ checkpoints
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        """Step counters, rolling episode statistics and RNG states (the optimiser, loops and
+        weights are Lightning's)."""
+        import random
+
+        checkpoint["memnav"] = {
+            "env_steps": self.env_steps, "stats": {k: list(q) for k, q in self.stats.items()},
+            # plain types only: checkpoints must load with torch.load(weights_only=True)
+            "rng": {"torch": torch.get_rng_state(), "numpy": _np_state_to_list(),
+                    "python": random.getstate()}}
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        import random
+
+        extra = checkpoint.get("memnav")
+        if not extra:
+            return
+        self.env_steps = int(extra["env_steps"])
+        for k, values in extra["stats"].items():
+            self.stats[k].extend(values)
+        torch.set_rng_state(extra["rng"]["torch"])
+        name, keys, pos, has_gauss, cached = extra["rng"]["numpy"]
+        np.random.set_state((name, np.asarray(keys, np.uint32), pos, has_gauss, cached))
+        random.setstate(extra["rng"]["python"])
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.policy.parameters(), lr=self.hparams.lr, eps=1e-5)
