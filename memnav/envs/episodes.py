@@ -28,7 +28,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from memnav.atomic import write_bytes_atomic
-from memnav.envs.navgrid import NavGrid
+from memnav.envs.navgrid import NavGrid, steepest_neighbour
 
 log = logging.getLogger("memnav.episodes")
 
@@ -132,14 +132,8 @@ def _shortest_path(field: np.ma.MaskedArray, grid: NavGrid, cell: tuple[int, int
     values = field.filled(np.inf)
     i, j = cell
     path = [grid.to_world(i, j)]
-    h, w = values.shape
     for _ in range(max_len):
-        best, nxt = values[i, j], None
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                a, b = i + di, j + dj
-                if (di or dj) and 0 <= a < h and 0 <= b < w and values[a, b] < best:
-                    best, nxt = values[a, b], (a, b)
+        nxt = steepest_neighbour(values, i, j)
         if nxt is None:
             break
         i, j = nxt

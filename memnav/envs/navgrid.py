@@ -179,6 +179,19 @@ class NavGrid:
         return float(field[i, j])
 
 
+def steepest_neighbour(values: np.ndarray, i: int, j: int) -> tuple[int, int] | None:
+    """The 8-neighbour of cell (i, j) with the smallest value below its own, or None at a
+    minimum: one step of descent along a distance field."""
+    h, w = values.shape
+    best, nxt = values[i, j], None
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            a, b = i + di, j + dj
+            if (di or dj) and 0 <= a < h and 0 <= b < w and values[a, b] < best:
+                best, nxt = values[a, b], (a, b)
+    return nxt
+
+
 def _mesh_triangles(model: mujoco.MjModel, mesh: int) -> np.ndarray:
     vadr, fadr = model.mesh_vertadr[mesh], model.mesh_faceadr[mesh]
     verts = model.mesh_vert[vadr:vadr + model.mesh_vertnum[mesh]]

@@ -18,7 +18,7 @@ import skfmm
 from scipy import ndimage
 
 from memnav.envs.motion import Action, Pose, wrap_angle
-from memnav.envs.navgrid import NavGrid
+from memnav.envs.navgrid import NavGrid, steepest_neighbour
 
 
 class ShortestPathFollower:
@@ -49,15 +49,9 @@ class ShortestPathFollower:
     def target(self, x: float, y: float) -> tuple[float, float]:
         """The farthest point, up to ``lookahead`` down the field, in straight view."""
         i, j = self.grid.to_cell(x, y)
-        h, w = self.field.shape
         best_pt = self.grid.to_world(i, j)
         for _ in range(self.steps):
-            best, nxt = self.field[i, j], None
-            for di in (-1, 0, 1):
-                for dj in (-1, 0, 1):
-                    a, b = i + di, j + dj
-                    if (di or dj) and 0 <= a < h and 0 <= b < w and self.field[a, b] < best:
-                        best, nxt = self.field[a, b], (a, b)
+            nxt = steepest_neighbour(self.field, i, j)
             if nxt is None:
                 break
             i, j = nxt
