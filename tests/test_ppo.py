@@ -89,8 +89,14 @@ def test_every_cpu_variant_trains_two_steps(variant, stage1_ckpt, tmp_path):
             "--trainer.logger.init_args.save_dir", str(tmp_path)]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=root)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    summary = (tmp_path / f"ppo_{variant}_cpu" / "version_0" / "summary.json")
-    assert summary.exists(), proc.stdout[-2000:]
+    run = tmp_path / f"ppo_{variant}_cpu" / "version_0"
+    assert (run / "summary.json").exists(), proc.stdout[-2000:]
+    import json
+
+    summary = json.loads((run / "summary.json").read_text())
+    for key in ("env_steps_per_s", "train_success", "train_spl", "learning_curve_png"):
+        assert key in summary, key
+    assert (run / "pictures" / "learning_curve.png").exists()
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

@@ -92,3 +92,48 @@ class ReachabilityPictures(L.Callback):
             if isinstance(cb, RunSummary):
                 cb.extra.update(stats)
                 cb.extra["negative_label_noise"] = dm.val_set.label_noise()
+
+
+class LearningCurve(L.Callback):
+    """PPO runs: rolling train success/SPL against env steps, plotted at the end of fit
+    (``pictures/learning_curve.png``) and summarised (``train_success``, ``train_spl``,
+    ``env_steps_per_s``) in ``summary.json``."""
+
+    def __init__(self):
+        self.points: list[tuple[float, float, float, float]] = []
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx):
+        rolling = getattr(pl_module, "rolling", None)
+        if rolling is None:
+            return
+        m = trainer.callback_metrics
+        rate = float(m["env_steps_per_s"]) if "env_steps_per_s" in m else math.nan
+        world = max(1, trainer.world_size)
+        self.points.append((pl_module.env_steps * world, rolling["success"], rolling["spl"], rate))
+
+    def on_fit_end(self, trainer, pl_module):
+        if not (self.points and trainer.is_global_zero):
+            return
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        steps, success, spl, rate = (list(v) for v in zip(*self.points))
+        out = run_dir(trainer) / "pictures" / "learning_curve.png"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        ax.plot(steps, success, label="success (last 100 episodes)")
+        ax.plot(steps, spl, label="SPL (last 100 episodes)")
+        ax.set(xlabel="env steps", ylabel="rate", ylim=(0, 1), title="training houses")
+        ax.legend(loc="upper left")
+        fig.tight_layout()
+        fig.savefig(out, dpi=110)
+        plt.close(fig)
+        finite = [r for r in rate if math.isfinite(r)]
+        extra = {"train_success": success[-1], "train_spl": spl[-1],
+                 "env_steps_per_s": sum(finite) / len(finite) if finite else None,
+                 "learning_curve_png": str(out), "env_steps_total": steps[-1]}
+        for cb in trainer.callbacks:
+            if isinstance(cb, RunSummary):
+                cb.extra.update({k: _clean(v) for k, v in extra.items()})

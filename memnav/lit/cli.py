@@ -17,7 +17,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI
 
 from memnav.lit.checkpoint_io import AtomicCheckpointIO
-from memnav.lit.callbacks import ReachabilityPictures, RunSummary, run_dir
+from memnav.lit.callbacks import LearningCurve, ReachabilityPictures, RunSummary, run_dir
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
 
@@ -33,6 +33,7 @@ class MemnavCLI(LightningCLI):
         # added as CLI callbacks, so a user's --trainer.callbacks cannot drop them; pictures
         # come first: their statistics go into the summary written after them
         parser.add_lightning_class_args(ReachabilityPictures, "pictures")
+        parser.add_lightning_class_args(LearningCurve, "learning_curve")
         parser.add_lightning_class_args(RunSummary, "summary")
         parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
         parser.set_defaults({"checkpoint.save_last": True})
