@@ -114,3 +114,28 @@ def test_cpu_config_matches_the_embedded_default():
     strip = lambda text: [l for l in text.splitlines() if not l.startswith("#")]  # noqa: E731
     assert strip((ROOT / "configs/reachability_cpu.yaml").read_text()) == strip(
         DEFAULT_CONFIG.read_text())
+
+
+def test_main_job_pipeline_reduced(tmp_path):
+    code = f"""
+import json, sys
+from memnav.lit.cli import pipeline
+runs = {str(tmp_path)!r}
+first, second = pipeline(
+    ["--data.train_scenes", "1", "--data.val_scenes", "1", "--data.steps", "80",
+     "--data.pairs", "40", "--data.size", "32", "--data.batch_size", "16",
+     "--trainer.max_epochs", "1", "--trainer.limit_train_batches", "2", "--pictures.n_points", "40",
+     "--pictures.references", "2", "--data.cache_dir", runs + "/cache",
+     "--trainer.logger.init_args.save_dir", runs],
+    ["--trainer.max_steps", "2", "--model.num_envs", "2", "--model.rollout_steps", "8",
+     "--model.size", "32", "--trainer.logger.init_args.save_dir", runs])
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=600, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "stage 2 (PPO, episodic memory)" in proc.stdout
+    summary = json.loads((tmp_path / "ppo_ep_memory_cpu" / "version_0" / "summary.json").read_text())
+    for key in ("env_steps_per_s", "train_success", "train_spl", "learning_curve_png"):
+        assert key in summary, key
+    config = (tmp_path / "ppo_ep_memory_cpu" / "version_0" / "config.yaml").read_text()
+    assert "reachability_cpu/version_0/checkpoints/best" in config

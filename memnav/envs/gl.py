@@ -76,6 +76,12 @@ def create_context(backend: str, width: int, height: int):
     return ctx
 
 
+def has_context_here() -> bool:
+    """Whether this process (or a parent it was forked from) created a GL context: then
+    workers must be spawned, not forked."""
+    return bool(_CONTEXT_PIDS)
+
+
 def renderer_string() -> str:
     """The current context's GL_RENDERER, e.g. 'llvmpipe (LLVM 15...)' or an NVIDIA GPU."""
     from OpenGL import GL

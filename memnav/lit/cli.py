@@ -2,8 +2,9 @@
 
 Configs pick the module by ``class_path`` (``memnav.lit.reachability.ReachabilityModule``
 with ``ReachabilityData`` for stage 1, ``memnav.lit.ppo.PPOModule`` for stage 2, which
-builds its own environments). ``fit`` with no ``--config`` runs the embedded CPU default
-(``memnav/lit/default.yaml``). Configs compose:
+builds its own environments). ``fit`` with no arguments runs the main job: stage 1 (``memnav/lit/default.yaml``) then
+stage 2 with episodic memory (``memnav/lit/default_ppo.yaml``) on its checkpoint; ``fit``
+with overrides but no ``--config`` runs stage 1's default with them. Configs compose:
 ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
 """
 
@@ -20,6 +21,7 @@ from memnav.lit.checkpoint_io import AtomicCheckpointIO
 from memnav.lit.callbacks import LearningCurve, ReachabilityPictures, RunSummary, run_dir
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
+DEFAULT_PPO_CONFIG = Path(__file__).with_name("default_ppo.yaml")
 
 
 class MemnavCLI(LightningCLI):
@@ -39,10 +41,25 @@ class MemnavCLI(LightningCLI):
         parser.set_defaults({"checkpoint.save_last": True})
 
 
+def pipeline(stage1: list[str] = (), stage2: list[str] = ()) -> tuple[MemnavCLI, MemnavCLI]:
+    """The paper's pipeline at CPU scale: stage 1 (embedded default) trains the reachability
+    network, then stage 2 trains the episodic-memory policy on its best checkpoint.
+    ``stage1``/``stage2`` are extra command-line overrides for each stage."""
+    first = main(["fit", "--config", str(DEFAULT_CONFIG), *stage1])
+    best = first.trainer.checkpoint_callback.best_model_path
+    second = main(["fit", "--config", str(DEFAULT_PPO_CONFIG),
+                   "--model.reachability_checkpoint", best, *stage2])
+    print(f"\nstage 1 (reachability): {run_dir(first.trainer)}\n"
+          f"stage 2 (PPO, episodic memory): {run_dir(second.trainer)}")
+    return first, second
+
+
 def main(args: list[str] | None = None) -> MemnavCLI:
     argv = list(sys.argv[1:] if args is None else args)
+    if argv == ["fit"]:  # no arguments at all: the embedded main job
+        return pipeline()[1]
     if argv[:1] == ["fit"] and not any(a == "--config" or a.startswith("--config=") for a in argv):
-        argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # the embedded default
+        argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # stage 1's default + overrides
     sys.argv = sys.argv[:1]  # the arguments travel in ``args`` (possibly with the default)
     # no datamodule class: `data` is an optional subclass (PPO builds its own environments)
     cli = MemnavCLI(L.LightningModule, None, subclass_mode_model=True, args=argv,

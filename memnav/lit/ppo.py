@@ -23,6 +23,7 @@ import torch
 from torch.distributions import Categorical
 from torch.utils.data import DataLoader, IterableDataset
 
+from memnav.envs import gl
 from memnav.envs.episodes import SceneSplits
 from memnav.envs.imagenav import ImageNavConfig
 from memnav.envs.render import CameraConfig
@@ -133,9 +134,11 @@ class PPOModule(L.LightningModule):
     def _start_envs(self) -> None:
         h = self.hparams
         rank, world = self.global_rank, max(1, self.trainer.world_size if self._trainer else 1)
+        context = None if h.vector_context == "sync" else h.vector_context
+        if context is None and gl.has_context_here():
+            context = "spawn"  # forking after this process rendered would hang the workers
         self._envs = make_vector_env(h.num_envs, self.env_config(), rank=rank, world_size=world,
-                                     context=None if h.vector_context == "sync" else h.vector_context,
-                                     asynchronous=h.vector_context != "sync")
+                                     context=context, asynchronous=h.vector_context != "sync")
         obs, info = self._envs.reset(seed=1000 * rank)
         n = h.num_envs
         self._obs = self._to_tensor(obs)
