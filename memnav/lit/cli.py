@@ -71,7 +71,8 @@ def main(args: list[str] | None = None) -> MemnavCLI:
         print(f"\nrun directory: {d}")
         ckpt = trainer.checkpoint_callback
         if cli.subcommand == "fit" and ckpt is not None:
-            print(f"  best checkpoint: {ckpt.best_model_path}")
+            if ckpt.best_model_path:
+                print(f"  best checkpoint: {ckpt.best_model_path}")
             print(f"  last checkpoint: {ckpt.last_model_path}")
         print(f"  logs:            {d / 'metrics.csv'}")
         if (d / "pictures").exists():
