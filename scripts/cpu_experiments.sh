@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # The CPU experiment set of docs/results.md: the four stage-2 variants of the paper's ablation
-# (configs/ppo/*_cpu.yaml), each trained for MINUTES minutes and tested on the same
-# held-out episodes as the baselines, then one table with the baselines beside them.
+# (configs/ppo/cpu.yaml + configs/ppo/variants/*.yaml), each trained for MINUTES minutes and
+# tested on the same held-out episodes as the baselines, then one table with the baselines
+# beside them.
 #   [RECIPE=paper|cpu] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES=8] [SEED=0] [OUT=runs/exp_cpu]
 # RECIPE=paper (default): the variants as configured (paper reward, encoder trained from scratch).
-# RECIPE=cpu: each variant with configs/ppo/learning_curve_cpu.yaml's options for short CPU
-# budgets (best-progress reward, R(x_t, goal) input, auxiliary direction loss, frozen stage-1
+# RECIPE=cpu: each variant with configs/ppo/recipes/learning_curve_cpu.yaml's options for short
+# CPU budgets (best-progress reward, R(x_t, goal) input, auxiliary direction loss, frozen stage-1
 # encoder, STOP bias -2.5, 100-step episodes), so that no variant collapses onto STOP; tested
 # with sampled actions.
 set -euo pipefail
@@ -14,11 +15,12 @@ MINUTES=${2:-8} SEED=${3:-0} OUT=${4:-runs/exp_cpu}
 PY=${PYTHON:-.venv/bin/python}
 case ${RECIPE:-paper} in
   paper) recipe=() ;;
-  cpu) recipe=(--model.progress_mode best --model.goal_reachability true --model.aux_coef 1.0
-               --model.encoder_checkpoint "$STAGE1" --model.freeze_encoder true
-               --model.stop_bias -2.5 --model.max_steps 100
+  cpu) recipe=(--model.task.progress_mode best --model.model.goal_reachability true
+               --model.model.aux_head true --model.ppo.aux_coef 1.0
+               --model.model.encoder_checkpoint "$STAGE1" --model.model.freeze_encoder true
+               --model.model.stop_bias -2.5 --model.task.max_steps 100
                # sampled actions at test time: with STOP's prior at -2.5 an argmax never stops
-               --model.eval_greedy false) ;;
+               --model.evaluation.greedy false) ;;
   *) echo "RECIPE: expected 'paper' or 'cpu', got '$RECIPE'" >&2; exit 2 ;;
 esac
 # SEED seeds training only: every seed and every method is tested on the same held-out episodes,
@@ -26,13 +28,15 @@ esac
 TEST_SEED=0
 tables=()
 for variant in rl_baseline data_aug ep_memory lt_memory; do
-  common=(--config "configs/ppo/${variant}_cpu.yaml" --model.reachability_checkpoint "$STAGE1"
-          --seed_everything "$SEED" --trainer.logger.init_args.save_dir "$OUT/seed$SEED"
+  common=(--config configs/ppo/cpu.yaml --config "configs/ppo/variants/$variant.yaml"
+          --model.model.reachability_checkpoint "$STAGE1" --seed_everything "$SEED"
+          --trainer.logger.init_args.save_dir "$OUT/seed$SEED"
+          --trainer.logger.init_args.name "ppo_${variant}_cpu"
           ${recipe[@]+"${recipe[@]}"})  # (bash < 4.4: an empty array is "unbound")
   $PY -m memnav.lit fit "${common[@]}" --trainer.max_steps -1 \
       --trainer.max_time "00:00:$(printf %02d "$MINUTES"):00"
   ckpt="$OUT/seed$SEED/ppo_${variant}_cpu/version_0/checkpoints/last.ckpt"
-  $PY -m memnav.lit test "${common[@]}" --ckpt_path "$ckpt" --model.eval_seed "$TEST_SEED"
+  $PY -m memnav.lit test "${common[@]}" --ckpt_path "$ckpt" --model.evaluation.seed "$TEST_SEED"
   tables+=("$variant=$OUT/seed$SEED/ppo_${variant}_cpu/version_1/test/episodes.json")
 done
 $PY -m memnav.eval baselines --split test --scenes 4 --episodes-per-scene 12 --size 64 \

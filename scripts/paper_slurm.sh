@@ -2,10 +2,10 @@
 # The paper-scale experiment set on a SLURM GPU cluster, in one command:
 #   scripts/paper_slurm.sh [--nodes N] [--gpus G] [--partition P] [--time HH:MM:SS] [--out DIR]
 # Submits stage 1 (reachability, DDP over N nodes x G GPUs), then the four stage-2 variants of
-# the paper's ablation (rl_baseline, data_aug, ep_memory, lt_memory: ResNet18, 4 x 128^2,
-# 72 train houses, 500M env steps, DD-PPO) once stage 1 has finished, then `test` of each on
-# the test split (one GPU). Every run writes under DIR (default runs/paper). DRY_RUN=1 prints
-# the sbatch commands instead of submitting them.
+# the paper's ablation (configs/ppo/paper.yaml + configs/ppo/variants/{rl_baseline,data_aug,
+# ep_memory,lt_memory}.yaml: ResNet18, 4 x 128^2, 72 train houses, 500M env steps, DD-PPO)
+# once stage 1 has finished, then `test` of each on the test split (one GPU). Every run writes
+# under DIR (default runs/paper). DRY_RUN=1 prints the sbatch commands instead of submitting them.
 set -euo pipefail
 NODES=2 GPUS=8 PARTITION="" TIME="72:00:00" OUT=runs/paper
 while [ $# -gt 0 ]; do
@@ -42,12 +42,13 @@ stage1=$(submit stage1 "" "$NODES" "$GPUS" \
   "$PY -m memnav.lit fit --config configs/reachability.yaml $multi $(logger reachability)")
 reach_ckpt="$OUT/reachability/main/checkpoints/last.ckpt"
 for variant in rl_baseline data_aug ep_memory lt_memory; do
+  ppo="--config configs/ppo/paper.yaml --config configs/ppo/variants/$variant.yaml"
   fit=$(submit "$variant" "$stage1" "$NODES" "$GPUS" \
-    "$PY -m memnav.lit fit --config configs/ppo/$variant.yaml $multi $(logger "$variant") \
-     --model.reachability_checkpoint $reach_ckpt")
+    "$PY -m memnav.lit fit $ppo $multi $(logger "$variant") \
+     --model.model.reachability_checkpoint $reach_ckpt")
   submit "$variant-test" "$fit" 1 1 \
-    "$PY -m memnav.lit test --config configs/ppo/$variant.yaml --trainer.devices 1 \
-     $(logger "$variant-test") --model.reachability_checkpoint $reach_ckpt \
+    "$PY -m memnav.lit test $ppo --trainer.devices 1 \
+     $(logger "$variant-test") --model.model.reachability_checkpoint $reach_ckpt \
      --ckpt_path $OUT/$variant/main/checkpoints/last.ckpt" >/dev/null
 done
 echo "submitted; results under $OUT (tables: $OUT/*-test/main/test/table.md)" >&2

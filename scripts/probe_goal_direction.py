@@ -1,8 +1,8 @@
 """How much does an hour of CPU data say about *where* the goal is? (docs/results.md)
 
 A supervised probe, easier than RL: frames from the 4 training houses of
-configs/ppo/learning_curve_cpu.yaml (easy episodes, 4 x 64^2 views) are labelled with the
-oracle's action and the shortest path's direction relative to the heading (privileged
+configs/ppo/recipes/learning_curve_cpu.yaml (easy episodes, 4 x 64^2 views) are labelled
+with the oracle's action and the shortest path's direction relative to the heading (privileged
 labels); an MLP over stage 1's frozen per-view features -- the policy's input there (views
 concatenated, goal views summed) -- learns both on one set of episodes and is scored on
 other episodes of the same houses, for growing shares of the training episodes.
@@ -28,10 +28,10 @@ gl.select_backend()  # before anything imports mujoco
 import torch  # noqa: E402
 from torch import nn  # noqa: E402
 
-from memnav.envs.episodes import SceneSplits  # noqa: E402
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv  # noqa: E402
 from memnav.envs.oracle import follower_for  # noqa: E402
 from memnav.envs.render import CameraConfig  # noqa: E402
+from memnav.envs.scene_ids import SceneSplits  # noqa: E402
 from memnav.lit.reachability import ReachabilityModule  # noqa: E402
 from memnav.models.encoder import PanoramaEncoder  # noqa: E402
 

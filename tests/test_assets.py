@@ -9,13 +9,13 @@ import pytest
 import trimesh
 
 from memnav.bench.scan import sheet
-from memnav.envs.assets import load_model
 from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.assets.export import export_glb
 from memnav.envs.assets.mesh_scene import MeshSceneConfig, mesh_spec, up_rotation
 from memnav.envs.builder import make_data
 from memnav.envs.navgrid import NavGrid
 from memnav.envs.scene import Scene
+from memnav.envs.scene_ids import load_model
 
 
 def _cells(grid: NavGrid) -> set:
@@ -166,6 +166,10 @@ def test_manifest_sets_scale_and_rejects_unknown_fields(tmp_path):
                                     "upaxis": "z"}))
     with pytest.raises(ValueError, match=r"room\.json: unknown field\(s\) \['upaxis'\]"):
         load_model(str(manifest))
+    manifest.write_text(json.dumps({"format": "memnav.scene/1", "scene": "room.json"}))
+    with pytest.raises(ValueError, match=r"room\.json: a memnav.scene/1 manifest names a mesh "
+                                         r".* or MJCF \.xml file, not 'room\.json'"):
+        load_model(str(manifest))  # itself: an error, not endless recursion
 
 
 def test_bad_mesh_input_is_named(tmp_path, caplog):
@@ -442,9 +446,10 @@ def test_a_mesh_scene_feeds_reachability_walks_and_ppo(round_trip, tmp_path):
                                                                        width=32), tmp_path))
     assert walk.observations.shape == (21, 4, 32, 32, 3) and walk.observations.std() > 5
     torch.manual_seed(0)
-    m = PPOModule(backbone="small", size=32, hidden=32, num_envs=2, rollout_steps=4,
-                  ppo_epochs=1, num_minibatches=1, scenes=[str(path)], episodes_per_scene=2,
-                  difficulties=("easy",), vector_context="sync", augment=False)
+    m = PPOModule(model=dict(backbone="small", size=32, hidden=32, augment=False),
+                  ppo=dict(num_envs=2, rollout_steps=4, ppo_epochs=1, num_minibatches=1),
+                  task=dict(scenes=[str(path)], episodes_per_scene=2, difficulties=("easy",)),
+                  workers=dict(vector_context="sync"))
     assert m.env_config().scenes == (str(path),)
     m._start_envs()
     ro = m.collect()
@@ -634,30 +639,41 @@ def test_reachability_data_takes_scene_sources_for_every_split():
     assert ReachabilityData(train_scenes=1, val_scenes=1).val_ids == ["house_100000"]
 
 
-@pytest.mark.parametrize("base,fragment,section,fields", [
-    ("configs/reachability_cpu.yaml", "configs/scenes/reachability_shipped.yaml", "data",
-     ("scenes", "val_source", "test_source")),
-    ("configs/ppo/ep_memory_cpu.yaml", "configs/scenes/ppo_shipped.yaml", "model",
-     ("scenes", "eval_source"))])
-def test_scene_config_fragments_merge_into_the_run_config(base, fragment, section, fields):
+@pytest.mark.parametrize("bases,fragment,section,fields,kept", [
+    (["configs/reachability_cpu.yaml"], "configs/scenes/reachability_shipped.yaml", "data",
+     ("scenes", "val_source", "test_source"), "size"),
+    (["configs/ppo/cpu.yaml", "configs/ppo/variants/ep_memory.yaml"],
+     "configs/scenes/ppo_shipped.yaml", "model", ("task.scenes", "evaluation.source"),
+     "model.size")])
+def test_scene_config_fragments_merge_into_the_run_config(bases, fragment, section, fields, kept):
     import subprocess
     import sys
 
     import yaml
 
+    def get(d, dotted):
+        for k in dotted.split("."):
+            d = d[k]
+        return d
+
+    def leaves(d, prefix=""):
+        return {p for k, v in d.items()
+                for p in (leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k})}
+
     root = Path(__file__).parents[1]
-    out = subprocess.run([sys.executable, "-m", "memnav.lit", "fit", "--config", base,
-                          "--config", fragment, "--print_config"], capture_output=True,
-                         text=True, timeout=120, cwd=root)
+    configs = [a for c in [*bases, fragment] for a in ("--config", c)]
+    out = subprocess.run([sys.executable, "-m", "memnav.lit", "fit", *configs, "--print_config"],
+                         capture_output=True, text=True, timeout=120, cwd=root)
     assert out.returncode == 0, out.stderr[-2000:]
     merged = yaml.safe_load(out.stdout)[section]["init_args"]
     wanted = yaml.safe_load((root / fragment).read_text())[section]["init_args"]
-    assert set(wanted) == set(fields)
+    assert leaves(wanted) == set(fields)
     for f in fields:  # the fragment's sources win, the base config's other options stay
-        assert merged[f] == wanted[f]
-        ids = resolve_scenes(merged[f])
+        assert get(merged, f) == get(wanted, f)
+        ids = resolve_scenes(get(merged, f))
         assert ids and all(i.startswith("house_") or (root / i).exists() for i in ids)
-    assert merged["size"] == yaml.safe_load((root / base).read_text())[section]["init_args"]["size"]
+    base = yaml.safe_load((root / bases[0]).read_text())[section]["init_args"]
+    assert get(merged, kept) == get(base, kept)
 
 
 def test_export_and_info_commands_reproduce_the_shipped_glb(tmp_path, capsys):

@@ -113,16 +113,6 @@ def test_env_benchmark_writes_its_json(tmp_path):
     assert np.isclose(r["ratio"], r["env_steps_per_s"] / r["render_only_steps_per_s"])
 
 
-def test_oracle_cli(tmp_path):
-    from memnav.envs.oracle import main as oracle_main
-
-    out = tmp_path / "oracle.json"
-    oracle_main(["--num-episodes", "12", "--scenes", "2", "--json", str(out)])
-    r = json.loads(out.read_text())
-    assert r["num_episodes"] == 12 and len(r["episodes"]) == 12
-    assert r["success"] >= 0.98 and r["spl"] >= 0.9
-
-
 def test_topdown_cli_draws_the_trajectory(tmp_path):
     from memnav.envs.topdown import COLOURS
     from memnav.envs.topdown import main as topdown_main
@@ -146,9 +136,9 @@ def test_train_benchmark_writes_its_json(tmp_path):
     config = tmp_path / "tiny_ppo.yaml"
     config.write_text(
         "model:\n  class_path: memnav.lit.ppo.PPOModule\n  init_args:\n"
-        "    {backbone: small, size: 32, hidden: 32, num_envs: 2, rollout_steps: 8,"
-        " ppo_epochs: 1, num_minibatches: 1, train_scenes: 2, episodes_per_scene: 2,"
-        " difficulties: [easy], max_steps: 6, augment: false}\n")
+        "    model: {backbone: small, size: 32, hidden: 32, augment: false}\n"
+        "    ppo: {num_envs: 2, rollout_steps: 8, ppo_epochs: 1, num_minibatches: 1}\n"
+        "    task: {train_scenes: 2, episodes_per_scene: 2, difficulties: [easy], max_steps: 6}\n")
     r, _ = _bench("train", tmp_path / "train.json", "--config", str(config), "--updates", "2",
                   "--seconds", "1")
     assert r["updates_timed"] == 2 and r["env_steps_per_s"] > 0 and r["env_only_steps_per_s"] > 0
@@ -201,7 +191,9 @@ def test_paper_cluster_launcher_dry_run(tmp_path):
         fit = next(j for j in jobs if f"--job-name=memnav-{variant} " in j)
         test = next(j for j in jobs if f"--job-name=memnav-{variant}-test " in j)
         assert "--dependency=afterok:stage1" in fit and f"--dependency=afterok:{variant}" in test
-        assert f"configs/ppo/{variant}.yaml" in fit and "--trainer.num_nodes 4" in fit
+        assert "--config configs/ppo/paper.yaml" in fit and "--trainer.num_nodes 4" in fit
+        assert f"--config configs/ppo/variants/{variant}.yaml" in fit
+        assert f"--config configs/ppo/variants/{variant}.yaml" in test
         assert " test " in test and f"{tmp_path}/{variant}/main/checkpoints/last.ckpt" in test
         for cfg in re.findall(r"--config (\S+)", fit):
             assert (root / cfg).exists(), cfg

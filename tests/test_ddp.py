@@ -11,14 +11,17 @@ from memnav.lit.ppo import PPOModule
 class Dump(L.Callback):
     def on_train_end(self, trainer, module):
         flat = torch.cat([p.detach().flatten() for p in module.policy.parameters()])
-        torch.save({"params": flat, "env_steps": module.env_steps,
-                    "scenes": sorted(set(module._scene))}, f"{sys.argv[1]}/rank{trainer.global_rank}.pt")
+        scenes = sorted(set(module._collector.acting.scenes))
+        torch.save({"params": flat, "env_steps": module.env_steps, "scenes": scenes},
+                   f"{sys.argv[1]}/rank{trainer.global_rank}.pt")
 
 if __name__ == "__main__":
     torch.manual_seed(0)
-    m = PPOModule(backbone="small", size=32, hidden=32, num_envs=2, rollout_steps=6,
-                  ppo_epochs=1, num_minibatches=2, train_scenes=4, episodes_per_scene=2,
-                  difficulties=("easy",), max_steps=4, vector_context="sync", augment=True)
+    m = PPOModule(model=dict(backbone="small", size=32, hidden=32, augment=True),
+                  ppo=dict(num_envs=2, rollout_steps=6, ppo_epochs=1, num_minibatches=2),
+                  task=dict(train_scenes=4, episodes_per_scene=2, difficulties=("easy",),
+                            max_steps=4),
+                  workers=dict(vector_context="sync"))
     trainer = L.Trainer(accelerator="cpu", devices=2, strategy="ddp", max_steps=4, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False,
                         enable_model_summary=False, callbacks=[Dump()])
@@ -40,7 +43,7 @@ def test_two_rank_ddp_keeps_parameters_identical(tmp_path):
     torch.manual_seed(0)
     from memnav.lit.ppo import PPOModule
 
-    init = PPOModule(backbone="small", size=32, hidden=32, num_envs=2, train_scenes=4,
-                     num_minibatches=2)
+    init = PPOModule(model=dict(backbone="small", size=32, hidden=32),
+                     ppo=dict(num_envs=2, num_minibatches=2), task=dict(train_scenes=4))
     flat = torch.cat([p.detach().flatten() for p in init.policy.parameters()])
     assert not torch.equal(flat, r0["params"])

@@ -133,18 +133,6 @@ def test_truncated_gzip_file(tmp_path, grid5):
         E.load_episodes(path)
 
 
-def test_scene_splits_are_disjoint_and_scene_ids_resolve(tmp_path):
-    s = E.SceneSplits()
-    train, val, test = (set(s.seeds(k)) for k in ("train", "val", "test"))
-    assert (len(train), len(val), len(test)) == (72, 14, 14)
-    assert not (train & val or train & test or val & test)
-    assert E.load_scene("house_000003") == generate_house(3)
-    generate_house(4).to_json(tmp_path / "mine.json")
-    assert E.load_scene(str(tmp_path / "mine.json")) == generate_house(4)
-    with pytest.raises(ValueError, match="unknown scene id 'gibson/Adrian'"):
-        E.load_scene("gibson/Adrian")
-
-
 def test_unfillable_bins_can_be_skipped(caplog):
     grid = NavGrid.from_model(*_scene(_room(4.0, 3.0)))
     eps = E.generate_episodes(grid, "tiny", {"easy": 3, "extra": 2}, np.random.default_rng(0),

@@ -1,6 +1,9 @@
 """Evaluation: metric aggregation and intervals (hand-computed), the table, the harness."""
 
+import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -210,3 +213,18 @@ def test_learning_curve_from_metrics_csv(tmp_path):
     (tmp_path / "other.csv").write_text("epoch,val_acc\n0,0.5\n")
     with pytest.raises(SystemExit, match="other.csv.*not a PPO run"):
         read_curve(tmp_path / "other.csv")
+
+
+def test_oracle_cli_writes_its_json(tmp_path):
+    out = tmp_path / "oracle.json"
+    proc = subprocess.run([sys.executable, "-m", "memnav.eval", "oracle", "--num-episodes", "4",
+                           "--scenes", "1", "--json", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    r = json.loads(out.read_text())
+    assert {"success", "spl", "soft_spl", "num_episodes", "episodes", "seconds"} <= set(r)
+    assert r["num_episodes"] == 4 and len(r["episodes"]) == 4
+    assert {e["scene_id"] for e in r["episodes"]} == {"house_000000"}
+    assert r["success"] == 1.0 and r["spl"] >= 0.9
+    assert proc.stdout.startswith("oracle over 4 episodes: success 1.000, SPL ")
+    assert proc.stdout.rstrip().endswith(f"-> {out}")

@@ -9,7 +9,8 @@ import memnav.envs  # noqa: F401  (registers memnav/ImageNav-v0)
 from memnav.envs.episodes import Episode, save_episodes
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv, soft_spl, spl
 from memnav.envs.motion import Action
-from memnav.envs.oracle import follower_for, run_oracle
+from memnav.envs.oracle import follower_for
+from memnav.eval.oracle_run import run_oracle
 
 SMALL = dict(scenes=("house_000003", "house_000008"), episodes_per_scene=4,
              difficulties=("easy", "medium"))
@@ -78,8 +79,6 @@ def test_best_progress_pays_only_new_closest_approaches():
 
 
 def test_goal_direction_labels_agree_with_the_oracle():
-    from memnav.envs.oracle import follower_for
-
     env = ImageNavEnv(ImageNavConfig(**SMALL, goal_direction_info=True, render_observations=False))
     half_turn = math.radians(env.config.motion.turn_angle) / 2
     _, info = env.reset(seed=4)

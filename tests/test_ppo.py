@@ -7,9 +7,15 @@ from memnav.envs.workers import EnvWorkerError
 from memnav.lit.ppo import PPOModule
 from memnav.lit.reachability import ReachabilityModule
 
-TINY = dict(backbone="small", size=32, hidden=32, num_envs=2, rollout_steps=6, ppo_epochs=1,
-            num_minibatches=2, train_scenes=2, episodes_per_scene=2, difficulties=("easy",),
-            max_steps=4, vector_context="sync")
+TINY = dict(model=dict(backbone="small", size=32, hidden=32),
+            ppo=dict(num_envs=2, rollout_steps=6, ppo_epochs=1, num_minibatches=2),
+            task=dict(train_scenes=2, episodes_per_scene=2, difficulties=("easy",), max_steps=4),
+            workers=dict(vector_context="sync"))
+
+
+def tiny(**groups) -> dict:
+    """TINY with ``groups`` (``model={...}``, ``ppo={...}``, ...) merged into its groups."""
+    return {k: {**TINY.get(k, {}), **groups.get(k, {})} for k in {*TINY, *groups}}
 
 
 @pytest.fixture(scope="module")
@@ -38,14 +44,15 @@ def stage1_bn_ckpt(tmp_path_factory):
 def test_update_recomputes_act_time_outputs(memory, score, aux, frozen, stage1_ckpt,
                                             stage1_bn_ckpt):
     torch.manual_seed(0)
-    m = PPOModule(**TINY, memory=memory, augment=False, goal_reachability=score, aux_coef=aux,
-                  reachability_checkpoint=stage1_ckpt if memory != "none" or score else None,
-                  encoder_checkpoint=stage1_bn_ckpt if frozen else None, freeze_encoder=frozen)
+    m = PPOModule(**tiny(model=dict(
+        memory=memory, augment=False, goal_reachability=score, aux_head=aux > 0,
+        reachability_checkpoint=stage1_ckpt if memory != "none" or score else None,
+        encoder_checkpoint=stage1_bn_ckpt if frozen else None, freeze_encoder=frozen),
+        ppo=dict(aux_coef=aux)))
     if frozen:  # in eval mode from the start: a frozen BatchNorm never uses batch statistics
         assert not m.policy.encoder.training
     else:
         m.policy.eval()  # GroupNorm has no batch statistics, but be explicit
-    m._start_envs()
     ro = m.collect()
     assert ro.rgb.shape[:2] == (6, 2) and ro.dones.sum() > 0  # episodes of 4 steps end
     logprob, entropy, value, aux_pred = m.evaluate(ro, torch.arange(2))
@@ -57,7 +64,8 @@ def test_update_recomputes_act_time_outputs(memory, score, aux, frozen, stage1_c
         # embedding is cached per episode: it must follow every goal change)
         assert ro.goal_score.shape == (6, 2) and ((ro.goal_score > 0) & (ro.goal_score < 1)).all()
         with torch.no_grad():
-            want = torch.stack([torch.sigmoid(m.reach(ro.rgb[t], ro.goal[t])) for t in range(6)])
+            want = torch.stack([torch.sigmoid(m.agent.reach(ro.rgb[t], ro.goal[t]))
+                                for t in range(6)])
         assert torch.allclose(ro.goal_score, want, atol=1e-5)
         assert not torch.equal(ro.goal[0], ro.goal[-1])  # goals changed within the rollout
     if aux:  # labels: unit direction vectors and distance / 3 m; a finite loss over them
@@ -77,7 +85,7 @@ def test_update_recomputes_act_time_outputs(memory, score, aux, frozen, stage1_c
         assert (kind == 1).any() == (memory == "long_term")
     # a frozen encoder without augmentation: the update reuses the act-time features, and the
     # goal's (encoded once per episode) follow every goal change
-    assert m.caches_features == frozen and (ro.obs_feats is not None) == frozen
+    assert m.agent.caches_features == frozen and (ro.obs_feats is not None) == frozen
     if frozen:
         with torch.no_grad():
             for t in range(6):
@@ -91,9 +99,9 @@ def test_update_recomputes_act_time_outputs(memory, score, aux, frozen, stage1_c
 
 
 def test_policy_agent_caching_the_goal_acts_as_without(stage1_ckpt):
-    """PolicyAgent encodes each goal once per episode; the agent as it was before (every
-    network on both panoramas at every step) reaches the same LSTM states, attention weights
-    and actions across an episode change."""
+    """PolicyAgent (through MemoryAgent) encodes each goal once per episode; an agent that
+    runs every network on both panoramas at every step reaches the same LSTM states,
+    attention weights and actions across an episode change."""
     from memnav.envs.imagenav import ImageNavEnv
     from memnav.envs.render import CameraConfig
     from memnav.eval.agents import PolicyAgent
@@ -103,23 +111,26 @@ def test_policy_agent_caching_the_goal_acts_as_without(stage1_ckpt):
     class PerStepAgent(PolicyAgent):
         @torch.no_grad()
         def act(self, env, obs, info):
-            if self.not_done[0] == 1:
-                self._remember(env, obs, False, False)
+            if not self.first:
+                self._observe(env, obs, False, None)
+            self.first = False
+            s, net = self.acting, self.agent
             rgb, goal = (torch.as_tensor(obs[k])[None] for k in ("rgb", "goal"))
             f = PanoramaEncoder.to_float
-            logits, _, self.state, weights = self.policy(
-                f(rgb), f(goal), self.prev, self.state, self.not_done, self.memory.contents(),
-                torch.sigmoid(self.module.reach(rgb, goal)))
+            logits, _, s.state, weights = net.policy(
+                f(rgb), f(goal), s.prev_action, s.state, s.not_done, s.memory.contents(),
+                torch.sigmoid(net.reach(rgb, goal)))
             action = torch.multinomial(torch.softmax(logits, -1), 1, generator=self.gen)[:, 0]
-            self.attention, self.prev, self.not_done = weights[0].numpy(), action, torch.ones(1)
+            self.attention, s.prev_action, s.not_done = weights[0].numpy(), action, torch.ones(1)
             return int(action[0])
 
     torch.manual_seed(0)
-    m = PPOModule(**TINY, memory="episodic", goal_reachability=True,
-                  reachability_checkpoint=stage1_ckpt).eval()
-    cached, reference = PolicyAgent(m, greedy=False, seed=1), PerStepAgent(m, greedy=False, seed=1)
+    m = PPOModule(**tiny(model=dict(memory="episodic", goal_reachability=True,
+                                    reachability_checkpoint=stage1_ckpt))).eval()
+    cached = PolicyAgent(m.agent, greedy=False, seed=1)
+    reference = PerStepAgent(m.agent, greedy=False, seed=1)
     encoded = []  # goals each cache was asked to compute
-    for cache in cached.goal_caches:
+    for cache in cached.acting.goal_caches:
         cache.fn = lambda goal, fn=cache.fn: encoded.append(len(goal)) or fn(goal)
     env = ImageNavEnv(eval_config("test", num_scenes=1, episodes_per_scene=2,
                                   difficulties=("easy",), max_steps=4,
@@ -135,7 +146,7 @@ def test_policy_agent_caching_the_goal_acts_as_without(stage1_ckpt):
             while not done:
                 action = cached.act(env, obs, info)
                 assert reference.act(env, obs, info) == action
-                for a, b in zip(cached.state, reference.state):
+                for a, b in zip(cached.acting.state, reference.acting.state):
                     assert torch.allclose(a, b, atol=1e-5)
                 assert np.allclose(cached.attention, reference.attention, atol=1e-5)
                 obs, _, term, trunc, info = env.step(action)
@@ -149,8 +160,7 @@ def test_policy_agent_caching_the_goal_acts_as_without(stage1_ckpt):
 
 def test_augmentation_is_redrawn_at_update_time():
     torch.manual_seed(0)
-    m = PPOModule(**TINY, augment=True)
-    m._start_envs()
+    m = PPOModule(**tiny(model=dict(augment=True)))
     ro = m.collect()
     logprob, *_ = m.evaluate(ro, torch.arange(2))
     assert not torch.allclose(logprob, ro.logprobs, atol=1e-4)
@@ -159,7 +169,7 @@ def test_augmentation_is_redrawn_at_update_time():
 
 def test_two_updates_with_lightning():
     torch.manual_seed(0)
-    m = PPOModule(**TINY, augment=True)
+    m = PPOModule(**tiny(model=dict(augment=True)))
     before = [p.detach().clone() for p in m.policy.parameters()]
     # Lightning counts optimiser steps: ppo_epochs x num_minibatches per update
     trainer = L.Trainer(max_steps=2 * 1 * 2, accelerator="cpu", logger=False, enable_checkpointing=False,
@@ -170,59 +180,148 @@ def test_two_updates_with_lightning():
     assert sum(changed) > len(changed) // 2
     metrics = trainer.callback_metrics
     assert "env_steps_per_s" in metrics and "train/entropy" in metrics
+    assert metrics["train/approx_kl"] >= 0  # (r - 1) - log r >= 0 for every ratio r
     assert len(m.stats["episode_length"]) > 0
+
+
+def test_update_logs_means_over_all_minibatches(monkeypatch):
+    """One update = 2 epochs x 2 minibatches; what is logged is the mean of the four
+    minibatches' statistics, not the last one's."""
+    torch.manual_seed(0)
+    m = PPOModule(**tiny(model=dict(augment=False), ppo=dict(ppo_epochs=2)))
+    calls = []
+    real = PPOModule.ppo_loss
+
+    def counted(self, *args):
+        loss, stats = real(self, *args)
+        calls.append(float(stats["approx_kl"]))
+        return loss, {**stats, "call": torch.tensor(float(len(calls)))}
+
+    monkeypatch.setattr(PPOModule, "ppo_loss", counted)
+    trainer = L.Trainer(max_steps=4, accelerator="cpu", logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False)
+    trainer.fit(m)
+    metrics = trainer.callback_metrics
+    assert len(calls) == 4 and float(metrics["train/call"]) == pytest.approx(2.5)
+    assert float(metrics["train/approx_kl"]) == pytest.approx(sum(calls) / 4, abs=1e-6)
+    assert calls[0] == pytest.approx(0.0, abs=1e-6) and max(calls) > 0  # moves after a step
 
 
 def test_bad_options():
     with pytest.raises(ValueError, match="reachability_checkpoint"):
-        PPOModule(**TINY, memory="episodic")
+        PPOModule(**tiny(model=dict(memory="episodic")))
     with pytest.raises(ValueError, match="goal_reachability needs reachability_checkpoint"):
-        PPOModule(**TINY, goal_reachability=True)
+        PPOModule(**tiny(model=dict(goal_reachability=True)))
     with pytest.raises(ValueError, match="aux_coef must be >= 0"):
-        PPOModule(**TINY, aux_coef=-1.0)
+        PPOModule(**tiny(ppo=dict(aux_coef=-1.0)))
+    with pytest.raises(ValueError, match="aux_coef > 0 needs model.aux_head"):
+        PPOModule(**tiny(ppo=dict(aux_coef=1.0)))
     with pytest.raises(ValueError, match="divisible"):
-        PPOModule(**{**TINY, "num_envs": 3})
+        PPOModule(**tiny(ppo=dict(num_envs=3)))
+    with pytest.raises(ValueError, match=r"PPOConfig: unknown option\(s\) \['lr_typo'\]"):
+        PPOModule(**tiny(ppo=dict(lr_typo=1.0)))
 
 
 VARIANTS = ["rl_baseline", "data_aug", "ep_memory", "lt_memory"]
+SMALL = ["--model.ppo.num_envs", "2", "--model.ppo.rollout_steps", "8", "--model.model.size", "32"]
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
-def test_every_cpu_variant_trains_two_steps(variant, stage1_ckpt, tmp_path):
+def variant(name: str, base: str = "cpu") -> list[str]:
+    """The ``--config`` arguments of an ablation: a base and its variant fragment."""
+    return ["--config", f"configs/ppo/{base}.yaml", "--config", f"configs/ppo/variants/{name}.yaml"]
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_every_cpu_variant_trains_two_steps(name, stage1_ckpt, tmp_path):
+    import json
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).parents[1]
-    args = [sys.executable, "-m", "memnav.lit", "fit", "--config",
-            f"configs/ppo/{variant}_cpu.yaml", "--trainer.max_steps", "2",
-            "--model.num_envs", "2", "--model.rollout_steps", "8", "--model.size", "32",
-            "--model.reachability_checkpoint", stage1_ckpt,
-            "--trainer.logger.init_args.save_dir", str(tmp_path)]
+    args = [sys.executable, "-m", "memnav.lit", "fit", *variant(name), "--trainer.max_steps", "2",
+            *SMALL, "--model.model.reachability_checkpoint", stage1_ckpt,
+            "--trainer.logger.init_args.save_dir", str(tmp_path),
+            "--trainer.logger.init_args.name", f"ppo_{name}"]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=root)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    run = tmp_path / f"ppo_{variant}_cpu" / "version_0"
+    run = tmp_path / f"ppo_{name}" / "version_0"
     assert (run / "summary.json").exists(), proc.stdout[-2000:]
-    import json
-
     summary = json.loads((run / "summary.json").read_text())
     for key in ("env_steps_per_s", "train_success", "train_spl", "learning_curve_png"):
         assert key in summary, key
     assert (run / "pictures" / "learning_curve.png").exists()
+    config = (run / "config.yaml").read_text()
+    want = {"rl_baseline": "memory: none", "data_aug": "memory: none",
+            "ep_memory": "memory: episodic", "lt_memory": "memory: long_term"}[name]
+    assert want in config and f"augment: {str(name != 'rl_baseline').lower()}" in config
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
-def test_paper_configs_parse(variant):
+def _flat(d, prefix=""):
+    out = {}
+    for k, v in (d or {}).items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+_PRINT = """
+import contextlib, io, json, sys
+from memnav.lit.cli import main
+out = {}
+for key, args in json.loads(sys.argv[1]).items():
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        try:
+            main(["fit", *args, "--print_config"])
+        except SystemExit as e:
+            assert not e.code, (key, e.code)
+    out[key] = buf.getvalue()
+print(json.dumps(out))
+"""
+
+
+def test_composed_variant_configs_differ_from_their_base_only_in_the_fragment():
+    """Each ablation is its base plus one fragment: the printed configs parse, and differ from
+    the base's exactly in the fragment's keys whose values change; the paper base with DDP
+    keeps its scale."""
+    import json
     import subprocess
     import sys
     from pathlib import Path
 
+    import yaml
+
     root = Path(__file__).parents[1]
-    out = subprocess.run([sys.executable, "-m", "memnav.lit", "fit", "--config",
-                          f"configs/ppo/{variant}.yaml", "--config", "configs/trainer/ddp.yaml",
-                          "--print_config"], capture_output=True, text=True, timeout=120, cwd=root)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert "backbone: resnet18" in out.stdout and "max_env_steps: 500000000" in out.stdout
+    runs = {}
+    for base in ("cpu", "paper"):
+        extra = ["--config", "configs/trainer/ddp.yaml"] if base == "paper" else []
+        runs[base] = ["--config", f"configs/ppo/{base}.yaml", *extra]
+        for name in VARIANTS:
+            runs[f"{base}/{name}"] = variant(name, base) + extra
+    proc = subprocess.run([sys.executable, "-c", _PRINT, json.dumps(runs)], capture_output=True,
+                          text=True, timeout=300, cwd=root)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    printed = {k: _flat(yaml.safe_load(v)) for k, v in json.loads(proc.stdout.splitlines()[-1]).items()}
+    assert printed["paper"]["model.init_args.model.backbone"] == "resnet18"
+    assert printed["paper"]["model.init_args.ppo.max_env_steps"] == 500_000_000
+    assert printed["cpu"]["model.init_args.model.backbone"] == "small"
+    for base in ("cpu", "paper"):
+        for name in VARIANTS:
+            fragment = _flat(yaml.safe_load((root / f"configs/ppo/variants/{name}.yaml").read_text()))
+            got, ref = printed[f"{base}/{name}"], printed[base]
+            changed = {k for k in got.keys() | ref.keys() if got.get(k) != ref.get(k)}
+            want = {k for k, v in fragment.items() if ref.get(k) != v}
+            assert changed == want, (base, name, changed, want)
+            assert all(k.startswith("model.init_args.model.") for k in fragment)
+    # the variants differ where the paper's do: augmentation, then which memory
+    mem = {n: printed[f"cpu/{n}"]["model.init_args.model.memory"] for n in VARIANTS}
+    aug = {n: printed[f"cpu/{n}"]["model.init_args.model.augment"] for n in VARIANTS}
+    assert mem == {"rl_baseline": "none", "data_aug": "none", "ep_memory": "episodic",
+                   "lt_memory": "long_term"}
+    assert aug == {"rl_baseline": False, "data_aug": True, "ep_memory": True, "lt_memory": True}
 
 
 def test_atomic_checkpoint_survives_a_failed_write(tmp_path, monkeypatch):
@@ -251,15 +350,14 @@ def test_resume_continues_counters_and_curves(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).parents[1]
-    base = [sys.executable, "-m", "memnav.lit", "fit", "--config", "configs/ppo/data_aug_cpu.yaml",
-            "--model.num_envs", "2", "--model.rollout_steps", "8", "--model.size", "32",
+    base = [sys.executable, "-m", "memnav.lit", "fit", *variant("data_aug"), *SMALL,
             "--trainer.logger.init_args.save_dir", str(tmp_path),
             "--checkpoint.every_n_train_steps", "4", "--trainer.log_every_n_steps", "1"]
     # one update = ppo_epochs (2) x num_minibatches (2) = 4 optimiser steps
     first = subprocess.run(base + ["--trainer.max_steps", "4"], capture_output=True, text=True,
                            timeout=300, cwd=root)
     assert first.returncode == 0, first.stderr[-3000:]
-    run = tmp_path / "ppo_data_aug_cpu"
+    run = tmp_path / "ppo_cpu"
     ckpt = run / "version_0" / "checkpoints" / "last.ckpt"
     state = torch.load(ckpt, weights_only=False)
     assert state["memnav"]["env_steps"] == 16 and state["global_step"] == 4
@@ -278,7 +376,7 @@ def test_cli_trainer_writes_checkpoints_atomically(tmp_path):
 
     root = Path(__file__).parents[1]
     cli = MemnavCLI(L.LightningModule, None, subclass_mode_model=True, run=False,
-                    args=["--config", str(root / "configs/ppo/rl_baseline_cpu.yaml"),
+                    args=["--config", str(root / "configs/ppo/cpu.yaml"),
                           "--trainer.logger.init_args.save_dir", str(tmp_path)])
     assert isinstance(cli.trainer.strategy.checkpoint_io, AtomicCheckpointIO)
     assert isinstance(cli.model, PPOModule)
@@ -289,8 +387,8 @@ def test_killed_env_worker_is_restarted_and_training_goes_on():
     import signal
 
     torch.manual_seed(0)
-    m = PPOModule(**{**TINY, "vector_context": None}, augment=False, max_env_restarts=1)
-    m._start_envs()
+    m = PPOModule(**tiny(model=dict(augment=False),
+                         workers=dict(vector_context=None, max_env_restarts=1)))
     m.collect()
     os.kill(m._envs.env.processes[1].pid, signal.SIGKILL)
     ro = m.collect()  # the first step meets the dead worker: all envs restart
@@ -311,9 +409,7 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
     from pathlib import Path
 
     root = Path(__file__).parents[1]
-    common = ["--config", "configs/ppo/ep_memory_cpu.yaml", "--model.num_envs", "2",
-              "--model.rollout_steps", "8", "--model.size", "32",
-              "--model.reachability_checkpoint", stage1_ckpt,
+    common = [*variant("ep_memory"), *SMALL, "--model.model.reachability_checkpoint", stage1_ckpt,
               "--trainer.logger.init_args.save_dir", str(tmp_path)]
     def cli(command: str, *args: str) -> None:
         proc = subprocess.run([sys.executable, "-m", "memnav.lit", command, *common, *args],
@@ -321,10 +417,10 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
         assert proc.returncode == 0, proc.stderr[-3000:]
 
     cli("fit", "--trainer.max_steps", "4")
-    ckpt = tmp_path / "ppo_ep_memory_cpu" / "version_0" / "checkpoints" / "last.ckpt"
-    cli("test", "--ckpt_path", str(ckpt), "--model.eval_scenes", "1",
-        "--model.eval_episodes_per_scene", "4", "--model.eval_max_steps", "8")
-    run = tmp_path / "ppo_ep_memory_cpu" / "version_1"
+    ckpt = tmp_path / "ppo_cpu" / "version_0" / "checkpoints" / "last.ckpt"
+    cli("test", "--ckpt_path", str(ckpt), "--model.evaluation.scenes", "1",
+        "--model.evaluation.episodes_per_scene", "4", "--model.evaluation.max_steps", "8")
+    run = tmp_path / "ppo_cpu" / "version_1"
     summary = json.loads((run / "summary.json").read_text())
     assert summary["stage"] == "test" and summary["split"] == "test"
     overall = summary["results"]["overall"]
@@ -336,11 +432,28 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
     assert len(episodes) == 4 and all(len(e["memory_episodic"]) >= 1 for e in episodes)
     assert all(len(e["trajectory"]) == e["episode_length"] + 1 for e in episodes)
     assert (run / "test" / "trajectories.png").exists() and (run / "test" / "memory.png").exists()
+    # the same checkpoint without Lightning (MemoryAgent, as `python -m memnav.eval` loads it)
+    # acts the same on the same episodes
+    from memnav.envs.imagenav import ImageNavEnv
+    from memnav.envs.render import CameraConfig
+    from memnav.eval.agents import PolicyAgent
+    from memnav.eval.harness import eval_config, run_episodes
+    from memnav.models.agent import MemoryAgent
+
+    agent = MemoryAgent.from_checkpoint(ckpt)
+    env = ImageNavEnv(eval_config("test", 1, 4, camera=CameraConfig(views=4, height=32, width=32),
+                                  max_steps=8))
+    try:
+        rows = run_episodes(PolicyAgent(agent, greedy=True, seed=0), env, 4, seed=0)
+    finally:
+        env.close()
+    assert [r["trajectory"] for r in rows] == [e["trajectory"] for e in episodes]
+    assert [r["memory_episodic"] for r in rows] == [e["memory_episodic"] for e in episodes]
     # fit does not evaluate by itself (eval_during_fit is off); validate uses the val houses
-    assert not (tmp_path / "ppo_ep_memory_cpu" / "version_0" / "validate").exists()
-    cli("validate", "--ckpt_path", str(ckpt), "--model.eval_scenes", "1",
-        "--model.eval_episodes_per_scene", "2", "--model.eval_max_steps", "4")
-    vrun = tmp_path / "ppo_ep_memory_cpu" / "version_2"
+    assert not (tmp_path / "ppo_cpu" / "version_0" / "validate").exists()
+    cli("validate", "--ckpt_path", str(ckpt), "--model.evaluation.scenes", "1",
+        "--model.evaluation.episodes_per_scene", "2", "--model.evaluation.max_steps", "4")
+    vrun = tmp_path / "ppo_cpu" / "version_2"
     vsum = json.loads((vrun / "summary.json").read_text())
     assert vsum["stage"] == "validate" and vsum["split"] == "val"
     vep = json.loads((vrun / "validate" / "episodes.json").read_text())["episodes"]
@@ -349,7 +462,8 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
 
 def test_policy_encoder_from_stage1_stays_frozen(stage1_ckpt):
     torch.manual_seed(0)
-    m = PPOModule(**TINY, augment=False, encoder_checkpoint=stage1_ckpt, freeze_encoder=True)
+    m = PPOModule(**tiny(model=dict(augment=False, encoder_checkpoint=stage1_ckpt,
+                                    freeze_encoder=True)))
     g = ReachabilityModule.load_from_checkpoint(stage1_ckpt, map_location="cpu").net.g.eval()
     pano = torch.randint(0, 256, (3, 4, 32, 32, 3), dtype=torch.uint8)
     m.policy.train()  # Lightning's fit mode: the frozen encoder must stay in eval mode
@@ -362,7 +476,7 @@ def test_policy_encoder_from_stage1_stays_frozen(stage1_ckpt):
     assert all(torch.equal(a, b) for a, b in zip(before, m.policy.encoder.parameters()))
     assert not any(p.requires_grad for p in m.policy.encoder.parameters())
     with pytest.raises(ValueError, match="backbone"):
-        PPOModule(**{**TINY, "backbone": "resnet18"}, encoder_checkpoint=stage1_ckpt)
+        PPOModule(**tiny(model=dict(backbone="resnet18", encoder_checkpoint=stage1_ckpt)))
 
 
 def test_learning_curve_config_trains_with_a_stage1_encoder(stage1_ckpt, tmp_path):
@@ -371,11 +485,10 @@ def test_learning_curve_config_trains_with_a_stage1_encoder(stage1_ckpt, tmp_pat
     from pathlib import Path
 
     root = Path(__file__).parents[1]
-    args = [sys.executable, "-m", "memnav.lit", "fit", "--config",
-            "configs/ppo/learning_curve_cpu.yaml", "--trainer.max_steps", "4",
-            "--model.num_envs", "2", "--model.rollout_steps", "8", "--model.size", "32",
-            "--model.encoder_checkpoint", stage1_ckpt, "--model.reachability_checkpoint",
-            stage1_ckpt, "--trainer.log_every_n_steps", "1",
+    args = [sys.executable, "-m", "memnav.lit", "fit", "--config", "configs/ppo/cpu.yaml",
+            "--config", "configs/ppo/recipes/learning_curve_cpu.yaml", "--trainer.max_steps", "4",
+            *SMALL, "--model.model.encoder_checkpoint", stage1_ckpt,
+            "--model.model.reachability_checkpoint", stage1_ckpt, "--trainer.log_every_n_steps", "1",
             "--trainer.logger.init_args.save_dir", str(tmp_path)]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=root)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -385,16 +498,6 @@ def test_learning_curve_config_trains_with_a_stage1_encoder(stage1_ckpt, tmp_pat
                                     "metrics.csv")))
     freq = [float(rows[-1][f"actions/{a}"]) for a in ("stop", "forward", "left", "right")]
     assert abs(sum(freq) - 1) < 1e-5
-
-
-def test_checkpoints_from_before_the_mlp_heads_still_load(tmp_path):
-    old = PPOModule(**TINY, augment=False, head_hidden=0)
-    state = {"state_dict": old.state_dict(), "pytorch-lightning_version": L.__version__,
-             "hyper_parameters": {k: v for k, v in old.hparams.items() if k != "head_hidden"}}
-    torch.save(state, tmp_path / "old.ckpt")
-    new = PPOModule.load_from_checkpoint(tmp_path / "old.ckpt", map_location="cpu")
-    assert isinstance(new.policy.actor, torch.nn.Linear) and new.hparams.head_hidden == 0
-    assert torch.equal(new.policy.actor.weight, old.policy.actor.weight)
 
 
 def test_sigterm_stops_after_the_update_with_a_last_checkpoint(tmp_path):
@@ -410,7 +513,7 @@ def test_sigterm_stops_after_the_update_with_a_last_checkpoint(tmp_path):
                 os.kill(os.getpid(), signal.SIGTERM)
 
     torch.manual_seed(0)
-    m = PPOModule(**TINY, augment=False)
+    m = PPOModule(**tiny(model=dict(augment=False)))
     trainer = L.Trainer(max_steps=400, accelerator="cpu", logger=False, enable_progress_bar=False,
                         enable_model_summary=False, callbacks=[
                             Terminate(), ModelCheckpoint(dirpath=tmp_path, save_last=True,
@@ -420,6 +523,6 @@ def test_sigterm_stops_after_the_update_with_a_last_checkpoint(tmp_path):
     assert m.env_steps == 2 * 6 * 2  # the update running at SIGTERM finished; no more
     state = torch.load(tmp_path / "last.ckpt", weights_only=True)
     assert state["memnav"]["env_steps"] == m.env_steps and state["global_step"] == 4
-    resumed = PPOModule(**TINY, augment=False)
+    resumed = PPOModule(**tiny(model=dict(augment=False)))
     resumed.on_load_checkpoint(state)
     assert resumed.env_steps == m.env_steps

@@ -127,8 +127,8 @@ first, second = pipeline(
      "--trainer.max_epochs", "1", "--trainer.limit_train_batches", "2", "--pictures.n_points", "40",
      "--pictures.references", "2", "--data.cache_dir", runs + "/cache",
      "--trainer.logger.init_args.save_dir", runs],
-    ["--trainer.max_steps", "2", "--model.num_envs", "2", "--model.rollout_steps", "8",
-     "--model.size", "32", "--trainer.logger.init_args.save_dir", runs])
+    ["--trainer.max_steps", "2", "--model.ppo.num_envs", "2", "--model.ppo.rollout_steps", "8",
+     "--model.model.size", "32", "--trainer.logger.init_args.save_dir", runs])
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=600, cwd=ROOT)

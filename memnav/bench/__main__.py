@@ -35,7 +35,9 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--batch", type=int, default=None, help="override the config's batch")
     tr = sub.add_parser("train", help="stage 2 (PPO) env steps/s and time shares")
     tr.add_argument("--json", default="runs/bench/train.json", help="where to write results")
-    tr.add_argument("--config", default="configs/ppo/data_aug_cpu.yaml", help="a PPO config")
+    tr.add_argument("--config", nargs="+",
+                    default=["configs/ppo/cpu.yaml", "configs/ppo/variants/data_aug.yaml"],
+                    help="PPO config files, composed in order (like --config A --config B)")
     tr.add_argument("--reachability-checkpoint", default=None,
                     help="stage-1 checkpoint (memory variants)")
     tr.add_argument("--updates", type=int, default=5, help="timed updates (after a warm-up one)")

@@ -19,10 +19,10 @@ import numpy as np
 
 from memnav.bench.render import _timed, island_poses, multi_process
 from memnav.bench.report import report
-from memnav.envs.episodes import procedural_scene_id
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.render import CameraConfig, PanoramaRenderer
 from memnav.envs.scene import Scene
+from memnav.envs.scene_ids import procedural_scene_id
 from memnav.envs.vector import make_vector_env
 
 

@@ -3,10 +3,10 @@
 ``python -m memnav.bench gpu`` runs, each in its own process with EGL and a time cap: the
 render benchmark (128^2 panoramas, 1/4/8 processes), the env benchmark (8 workers), stage-1
 throughput (paper and CPU configs on CUDA), stage-2 throughput of the paper config
-(``configs/ppo/data_aug.yaml``: ResNet18, 4 x 128^2, 16 envs) and a two-minute training of
-the RL baseline. It prints a markdown table to paste into ``docs/benchmarks.md`` and writes
-every result to ``--out``. ``--tiny --allow-cpu`` runs the same steps at toy sizes without a
-GPU (to test the script itself).
+(``configs/ppo/paper.yaml`` + ``configs/ppo/variants/data_aug.yaml``: ResNet18, 4 x 128^2,
+16 envs) and a two-minute training of the RL baseline. It prints a markdown table to paste
+into ``docs/benchmarks.md`` and writes every result to ``--out``. ``--tiny --allow-cpu`` runs
+the same steps at toy sizes without a GPU (to test the script itself).
 """
 
 from __future__ import annotations
@@ -28,19 +28,21 @@ STEPS = ("render", "env", "reach", "train", "fit")
 def _commands(out: Path, tiny: bool) -> dict[str, tuple[list[str], float]]:
     """step -> (command, time cap in seconds)."""
     py = [sys.executable, "-m"]
+    base = "configs/ppo/cpu.yaml" if tiny else "configs/ppo/paper.yaml"
     if tiny:
         size, workers, envs, reach_cfg = "32", ["1"], "2", ["cpu"]
-        train_cfg, fit_time = "configs/ppo/rl_baseline_cpu.yaml", "00:00:00:20"
+        train_cfg, fit_time = [base, "configs/ppo/variants/rl_baseline.yaml"], "00:00:00:20"
     else:
         size, workers, envs, reach_cfg = "128", ["1", "4", "8"], "8", ["paper", "cpu"]
-        train_cfg, fit_time = "configs/ppo/data_aug.yaml", "00:00:02:00"
-    fit_cfg = "configs/ppo/rl_baseline_cpu.yaml" if tiny else "configs/ppo/rl_baseline.yaml"
-    fit = [*py, "memnav.lit", "fit", "--config", fit_cfg, "--trainer.max_time", fit_time,
+        train_cfg, fit_time = [base, "configs/ppo/variants/data_aug.yaml"], "00:00:02:00"
+    fit = [*py, "memnav.lit", "fit", "--config", base, "--config",
+           "configs/ppo/variants/rl_baseline.yaml", "--trainer.max_time", fit_time,
            "--trainer.max_steps", "-1", "--trainer.logger.init_args.save_dir", str(out / "fit")]
     if tiny:
-        fit += ["--model.size", "32", "--model.num_envs", "2", "--model.rollout_steps", "8"]
+        fit += ["--model.model.size", "32", "--model.ppo.num_envs", "2",
+                "--model.ppo.rollout_steps", "8"]
     train = [*py, "memnav.bench", "train", "--json", str(out / "train.json"), "--config",
-             train_cfg, "--updates", "1" if tiny else "3", "--seconds", "2" if tiny else "10"]
+             *train_cfg, "--updates", "1" if tiny else "3", "--seconds", "2" if tiny else "10"]
     return {
         "render": ([*py, "memnav.bench", "render", "--json", str(out / "render.json"), "--rounds",
                     "1" if tiny else "3", "--seconds", "0.3" if tiny else "1", "--size", size,
@@ -76,7 +78,8 @@ def _figures(out: Path) -> list[tuple[str, str]]:
         rows += [(f"stage 1 pairs/s, {k} config", f"{v['pairs_per_s']:.0f} (batch {v['batch']})")
                  for k, v in r.items() if isinstance(v, dict)]
     if r := get("train"):
-        rows += [(f"stage 2 env steps/s, {Path(r['config']).name}",
+        configs = [r["config"]] if isinstance(r["config"], str) else r["config"]
+        rows += [(f"stage 2 env steps/s, {' + '.join(Path(c).name for c in configs)}",
                   f"{r['env_steps_per_s']:.0f} (sim {r['sim_share']:.2f} / act "
                   f"{r['forward_share']:.2f} / update {r['update_share']:.2f}; bottleneck "
                   f"{r['bottleneck']})")]

@@ -43,32 +43,47 @@ class _Meter(L.Callback):
 def _floor(module: PPOModule, seconds: float) -> float:
     """Env steps/s of the config's vector env alone, random actions (resets included)."""
     context = "spawn" if gl.has_context_here() else None
-    return vector_rate(module.hparams.num_envs, module.env_config(), seconds, context,
+    return vector_rate(module.ppo.num_envs, module.env_config(), seconds, context,
                        first_action=0)
 
 
-def load_module(config: str, reachability_checkpoint: str | None = None) -> PPOModule:
-    """A ``PPOModule`` from a PPO YAML config's ``model.init_args``."""
-    path = Path(config)
-    try:
-        init = yaml.safe_load(path.read_text())["model"]["init_args"]
-    except (OSError, KeyError, TypeError) as e:
-        raise ValueError(f"{path}: expected a PPO config with model.init_args ({e})") from e
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_module(configs: str | list[str], reachability_checkpoint: str | None = None
+                ) -> PPOModule:
+    """A ``PPOModule`` from PPO YAML configs' ``model.init_args``, composed in order as
+    ``--config A --config B`` composes them (later files override, mappings merge)."""
+    init: dict = {}
+    for config in [configs] if isinstance(configs, str) else configs:
+        path = Path(config)
+        try:
+            part = (yaml.safe_load(path.read_text()) or {}).get("model", {}).get("init_args", {})
+        except (OSError, AttributeError) as e:
+            raise ValueError(f"{path}: expected a PPO config with model.init_args ({e})") from e
+        init = _merge(init, part)
+    if not init:
+        raise ValueError(f"{configs}: no model.init_args in these PPO configs")
     if reachability_checkpoint:
-        init["reachability_checkpoint"] = reachability_checkpoint
+        init = _merge(init, {"model": {"reachability_checkpoint": reachability_checkpoint}})
     return PPOModule(**init)
 
 
 def run(args) -> dict:
     cuda = args.device == "cuda" or (args.device == "auto" and torch.cuda.is_available())
-    module = load_module(args.config, args.reachability_checkpoint)
-    h = module.hparams
+    configs = [args.config] if isinstance(args.config, str) else list(args.config)
+    module = load_module(configs, args.reachability_checkpoint)
+    c, p = module.agent_config, module.ppo
     floors = [_floor(module, args.seconds)]
     meter = _Meter()
     trainer = L.Trainer(accelerator="gpu" if cuda else "cpu", devices=1, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False,
                         enable_model_summary=False, callbacks=[meter],
-                        max_steps=(args.updates + 1) * h.ppo_epochs * h.num_minibatches)
+                        max_steps=(args.updates + 1) * p.ppo_epochs * p.num_minibatches)
     t0 = time.perf_counter()
     trainer.fit(module)
     wall = time.perf_counter() - t0
@@ -84,15 +99,15 @@ def run(args) -> dict:
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs",
         "device": torch.cuda.get_device_name() if cuda else "cpu",
         "gl_backend": gl.select_backend(), "config": args.config,
-        "num_envs": h.num_envs, "rollout_steps": h.rollout_steps, "backbone": h.backbone,
-        "views": h.views, "size": h.size, "memory": h.memory, "augment": h.augment,
+        "num_envs": p.num_envs, "rollout_steps": p.rollout_steps, "backbone": c.backbone,
+        "views": c.views, "size": c.size, "memory": c.memory, "augment": c.augment,
         "updates_timed": len(rows), "wall_s": wall,
         "env_steps_per_s": rate, "env_only_steps_per_s": floor, "ratio": rate / floor,
         **shares, "bottleneck": max(shares, key=shares.get).removesuffix("_share"),
     }
     table = [("device / GL", f"{result['device']} / {result['gl_backend']}"),
-             ("config", f"{args.config} ({h.num_envs} envs x {h.rollout_steps} steps, "
-                        f"{h.backbone}, {h.views} x {h.size}^2, memory={h.memory})"),
+             ("config", f"{' + '.join(configs)} ({p.num_envs} envs x {p.rollout_steps} "
+                        f"steps, {c.backbone}, {c.views} x {c.size}^2, memory={c.memory})"),
              ("training env steps/s", f"{rate:.1f}"),
              ("env-only steps/s (floor)", f"{floor:.1f}"),
              ("ratio", f"{rate / floor:.2f}"),

@@ -18,6 +18,8 @@ import numpy as np
 
 from memnav.envs import furniture as F
 from memnav.envs import materials as M
+from memnav.envs.assets.furniture_meshes import normalised_parts
+from memnav.envs.assets.mesh_scene import add_parts
 from memnav.envs.house import HouseSpec
 
 # MuJoCo's classic renderer holds at most this many textures in one context.
@@ -180,9 +182,6 @@ def _furniture(mj: mujoco.MjSpec, spec: HouseSpec) -> None:
         body = mj.worldbody.add_body(name=f"furniture_{i}", pos=[item.x, item.y, 0.0],
                                      quat=[math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)])
         if item.kind == "mesh":  # an asset file (memnav.envs.assets.furniture_meshes)
-            from memnav.envs.assets.furniture_meshes import normalised_parts
-            from memnav.envs.assets.mesh_scene import add_parts
-
             m = item.mesh
             parts = normalised_parts(m["path"], m.get("up_axis", "z"), float(m.get("scale", 1.0)))
             add_parts(mj, parts, f"furniture_{i}", body, group=GROUP_FURNITURE)

@@ -1,4 +1,6 @@
-"""ImageNav episodes: sampling by geodesic distance, scene splits, and the dataset format.
+"""ImageNav episodes: sampling by geodesic distance and the dataset format.
+
+Scene ids and the train/val/test house splits are ``memnav.envs.scene_ids``.
 
 On disk an episode follows the public image-goal-nav-dataset (Habitat) layout: a JSON list of
 ``{"episode_id", "scene_id", "start_position", "start_rotation", "info": {"geodesic_distance",
@@ -20,7 +22,6 @@ import gzip
 import json
 import logging
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -28,7 +29,10 @@ from typing import Any, Iterable
 import numpy as np
 
 from memnav.atomic import write_bytes_atomic
+from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.navgrid import NavGrid, steepest_neighbour
+from memnav.envs.scene import Scene
+from memnav.envs.scene_ids import SceneSplits
 
 log = logging.getLogger("memnav.episodes")
 
@@ -75,58 +79,6 @@ def habitat_rotation_to_yaw(q: list[float]) -> float:
         raise ValueError(f"rotation {q!r} is not about the up axis")
     theta = 2 * math.atan2(qy, qw)
     return (theta + math.pi / 2 + math.pi) % (2 * math.pi) - math.pi
-
-
-# ----------------------------------------------------------------------------- scenes
-
-
-@dataclass(frozen=True)
-class SceneSplits:
-    """Disjoint procedural house seeds per split (Gibson's standard split is 72 / 14)."""
-
-    train: int = 72
-    val: int = 14
-    test: int = 14
-    base_seed: int = 0
-    """Train seeds start here; val and test follow in disjoint blocks."""
-
-    def seeds(self, split: str) -> list[int]:
-        counts = {"train": self.train, "val": self.val, "test": self.test}
-        if split not in counts:
-            raise ValueError(f"split: expected one of {sorted(counts)}, got {split!r}")
-        start = self.base_seed + {"train": 0, "val": 100_000, "test": 200_000}[split]
-        return list(range(start, start + counts[split]))
-
-    def scene_ids(self, split: str) -> list[str]:
-        return [procedural_scene_id(s) for s in self.seeds(split)]
-
-
-def procedural_scene_id(seed: int) -> str:
-    return f"house_{seed:06d}"
-
-
-_PROCEDURAL = re.compile(r"^house_(\d+)$")
-
-
-def is_procedural(scene_id: str) -> bool:
-    """Whether ``scene_id`` names a procedural house (``house_<seed>``)."""
-    return bool(_PROCEDURAL.match(scene_id))
-
-
-def load_scene(scene_id: str):
-    """A scene id -> HouseSpec: ``house_<seed>`` (procedural) or a path to a house JSON."""
-    from memnav.envs.house import HouseSpec
-    from memnav.envs.layout import generate_house
-
-    m = _PROCEDURAL.match(scene_id)
-    if m:
-        return generate_house(int(m.group(1)))
-    path = Path(scene_id)
-    if path.suffix == ".json" and path.exists():
-        return HouseSpec.load(path)
-    raise ValueError(f"unknown scene id {scene_id!r}: expected 'house_<seed>' or an existing "
-                     "scene file (HouseSpec or manifest .json, MJCF .xml, mesh .glb .gltf .obj "
-                     ".ply .stl)")
 
 
 # ----------------------------------------------------------------------------- sampling
@@ -351,8 +303,6 @@ def main(argv: list[str] | None = None) -> None:
 
     from tqdm import tqdm
 
-    from memnav.envs.scene import Scene
-
     p = argparse.ArgumentParser(description="Generate an ImageNav episode dataset for a split.")
     p.add_argument("--split", default="train", choices=["train", "val", "test"])
     p.add_argument("--scenes", help="use only the first N scenes of the split, or any scene "
@@ -365,8 +315,6 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, required=True, help="e.g. data/train.json.gz")
     args = p.parse_args(argv)
     per_level = args.per_level or (3000 if args.split == "train" else 100)
-    from memnav.envs.assets.sources import resolve_scenes
-
     if args.scenes is None or args.scenes.isdigit():
         n = int(args.scenes) if args.scenes else None
         scene_ids = SceneSplits().scene_ids(args.split)[:n]

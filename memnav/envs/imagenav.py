@@ -17,13 +17,14 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from memnav.envs.episodes import (DIFFICULTIES, Episode, SceneSplits, generate_episodes,
-                                  load_episodes)
+from memnav.envs.assets.sources import resolve_scenes
+from memnav.envs.episodes import DIFFICULTIES, Episode, generate_episodes, load_episodes
 from memnav.envs.motion import Action, MotionConfig, Pose
 from memnav.envs.navgrid import GridConfig
+from memnav.envs.oracle import follower_for
 from memnav.envs.render import CameraConfig, PanoramaRenderer
 from memnav.envs.scene import Scene
-
+from memnav.envs.scene_ids import SceneSplits
 
 
 @dataclass(frozen=True)
@@ -68,8 +69,6 @@ class ImageNavConfig:
     """Vector-env worker: tags episode ids so parallel streams stay distinguishable."""
 
     def __post_init__(self):
-        from memnav.envs.assets.sources import resolve_scenes
-
         object.__setattr__(self, "scenes", resolve_scenes(self.scenes) if self.scenes else ())
         if not self.scenes and not self.episodes_file:
             raise ValueError("ImageNavConfig.scenes: no scenes and no episodes_file")
@@ -218,8 +217,6 @@ class ImageNavEnv(gym.Env):
         self._goal_obs = self._panorama(Pose(*ep.goal))
         self._follower = None
         if self.config.goal_direction_info:
-            from memnav.envs.oracle import follower_for
-
             self._follower = follower_for(self)
 
     def step(self, action):

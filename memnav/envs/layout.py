@@ -16,6 +16,7 @@ from scipy import ndimage
 
 from memnav.envs import furniture as F
 from memnav.envs import materials as M
+from memnav.envs.assets.furniture_meshes import cached_library
 from memnav.envs.house import Door, Furniture, HouseSpec, Light, Room, shared_wall
 
 SNAP = 0.05  # layout grid in metres; keeps JSON readable
@@ -353,8 +354,6 @@ def _furnish(rng: np.random.Generator, cfg: HouseConfig, spec_rooms: list[Room],
 def _mesh_piece(rng, cfg: HouseConfig, room: Room, ri: int, box: Rect, keep_out, placed,
                 raster, free) -> Furniture | None:
     """One asset from the mesh library, placed by the same rules as primitive pieces."""
-    from memnav.envs.assets.furniture_meshes import cached_library
-
     assets = [a for a in cached_library(cfg.mesh_furniture)
               if a.rooms is None or room.type in a.rooms]
     if not assets:

@@ -1,17 +1,14 @@
-"""Shortest-path follower (like Habitat's ShortestPathFollower) and its evaluation CLI.
+"""Shortest-path follower (like Habitat's ShortestPathFollower): privileged next actions.
 
-``python -m memnav.envs.oracle --num-episodes 200 --json PATH`` runs the follower on freshly
-sampled episodes and writes ``{"success", "spl", ...}``; it is the upper bound baselines are
-compared with, and a check that episodes, geodesics and motion agree with each other.
+``follower_for(env)`` follows an ImageNavEnv's current episode (the oracle baseline, the env's
+goal-direction labels); SPTM steers to its waypoints with a ``ShortestPathFollower``. Its
+evaluation, the upper bound baselines are compared with, is ``python -m memnav.eval oracle``
+(``memnav.eval.oracle_run``).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import time
-from pathlib import Path
 
 import numpy as np
 import skfmm
@@ -86,55 +83,3 @@ def follower_for(env) -> ShortestPathFollower:
     cfg = env.config
     return ShortestPathFollower(env.scene.grid, env.goal_field, env.episode.goal[:2],
                                 cfg.motion.turn_angle, stop_distance=0.8 * cfg.success_distance)
-
-
-def run_oracle(env, num_episodes: int, seed: int = 0) -> dict:
-    """Runs the follower for ``num_episodes`` episodes; returns mean metrics and per-episode."""
-    results = []
-    obs, info = env.reset(seed=seed)
-    for _ in range(num_episodes):
-        follower = follower_for(env)
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(follower.act(env.pose))
-            done = terminated or truncated
-        results.append({k: info[k] for k in ("episode_id", "scene_id", "difficulty", "success",
-                                             "spl", "soft_spl", "path_length", "collisions")})
-        if len(results) < num_episodes:
-            obs, info = env.reset()
-    return {"success": float(np.mean([r["success"] for r in results])),
-            "spl": float(np.mean([r["spl"] for r in results])),
-            "soft_spl": float(np.mean([r["soft_spl"] for r in results])),
-            "num_episodes": len(results), "episodes": results}
-
-
-def main(argv: list[str] | None = None) -> None:
-    from memnav.envs.episodes import SceneSplits
-    from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
-
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--num-episodes", type=int, default=200)
-    p.add_argument("--scenes", type=int, default=4, help="number of train houses used")
-    p.add_argument("--difficulties", nargs="+", default=["easy", "medium", "hard"])
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", type=Path, default=Path("runs/oracle.json"))
-    p.add_argument("--render", action="store_true", help="also render observations (slower)")
-    args = p.parse_args(argv)
-    scenes = tuple(SceneSplits().scene_ids("train")[:args.scenes])
-    per_scene = max(1, math.ceil(args.num_episodes / len(scenes)))
-    env = ImageNavEnv(ImageNavConfig(scenes=scenes, episodes_per_scene=per_scene,
-                                     difficulties=tuple(args.difficulties),
-                                     render_observations=args.render))
-    t0 = time.perf_counter()
-    result = run_oracle(env, args.num_episodes, args.seed)
-    env.close()
-    result["seconds"] = time.perf_counter() - t0
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(result, indent=1))
-    print(f"oracle over {result['num_episodes']} episodes: success {result['success']:.3f}, "
-          f"SPL {result['spl']:.3f}, SoftSPL {result['soft_spl']:.3f} "
-          f"({result['seconds']:.0f} s) -> {args.json}")
-
-
-if __name__ == "__main__":
-    main()

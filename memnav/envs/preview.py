@@ -21,10 +21,13 @@ import cv2
 import numpy as np
 
 from memnav.envs import materials as M
+from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.builder import build_model
-from memnav.envs.episodes import is_procedural, load_scene, procedural_scene_id
 from memnav.envs.house import HouseSpec
 from memnav.envs.render import CameraConfig, PanoramaRenderer
+from memnav.envs.scene import Scene
+from memnav.envs.scene_ids import is_procedural, load_scene, procedural_scene_id
+from memnav.envs.topdown import draw_map
 
 CUT_HEIGHT = 2.0
 """Overhead views of scenes without a ceiling group are cut this high above the floor (m)."""
@@ -109,9 +112,6 @@ def shade_obstacles(img: np.ndarray, bounds, grid, alpha: float = 0.6) -> None:
 def write_scene_preview(scene_id: str, out: Path, n_panoramas: int = 4, seed: int = 0,
                         camera: CameraConfig | None = None) -> dict[str, Path]:
     """Preview of any scene id: overhead view, panoramas at random navigable points, map."""
-    from memnav.envs.scene import Scene
-    from memnav.envs.topdown import draw_map
-
     out.mkdir(parents=True, exist_ok=True)
     paths = {"overhead": out / "overhead.png", "panoramas": out / "panoramas.png",
              "map": out / "map.png"}
@@ -162,8 +162,6 @@ def main(argv: list[str] | None = None) -> None:
     if args.scene is None:
         _preview_one(procedural_scene_id(args.seed), args.out, args.panoramas, camera)
         return
-    from memnav.envs.assets.sources import resolve_scenes
-
     ids = resolve_scenes(args.scene)
     for scene_id in ids:  # a source of several scenes: one folder each
         out = args.out if len(ids) == 1 else args.out / Path(scene_id).name.replace(".", "_")

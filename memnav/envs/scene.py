@@ -1,7 +1,7 @@
 """A loaded scene: scene id -> MuJoCo model -> navigation grid -> mover, built once.
 
-Any scene id of ``memnav.envs.assets.load_model`` works: procedural houses and HouseSpec
-files (rooms known), MJCF worlds and mesh scenes (``spec`` is None there).
+Any scene id of ``memnav.envs.scene_ids`` works: procedural houses and HouseSpec files
+(rooms known), MJCF worlds, mesh scenes and manifests (``spec`` is None there).
 """
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import mujoco
 
-from memnav.envs.assets import load_model
 from memnav.envs.builder import make_data
 from memnav.envs.house import HouseSpec
 from memnav.envs.motion import MotionConfig, Mover
 from memnav.envs.navgrid import GridConfig, NavGrid
+from memnav.envs.scene_ids import load_model
 
 
 @dataclass

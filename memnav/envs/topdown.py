@@ -14,7 +14,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.navgrid import NavGrid
+from memnav.envs.oracle import follower_for
+from memnav.envs.scene_ids import procedural_scene_id
 
 COLOURS = {
     "obstacle": (60, 60, 70), "free": (200, 200, 200), "island": (245, 245, 240),
@@ -89,10 +92,6 @@ def draw_map(grid: NavGrid, trajectory=None, start=None, goal=None,
 
 
 def main(argv: list[str] | None = None) -> None:
-    from memnav.envs.episodes import procedural_scene_id
-    from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
-    from memnav.envs.oracle import follower_for
-
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--seed", type=int, default=3, help="procedural house seed")
     p.add_argument("--scene", help="a scene id or house JSON (instead of --seed)")

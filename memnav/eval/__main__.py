@@ -1,4 +1,4 @@
-"""``python -m memnav.eval {baselines,table,pictures,video}``.
+"""``python -m memnav.eval {baselines,table,pictures,video,blind,curve,oracle}``.
 
 * ``baselines``: random, forward-only, oracle and SPTM on a split's episodes (the same
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
@@ -9,6 +9,9 @@
 * ``blind``: the best blind walkers (random / forward-only, frequencies tuned on the same
   episodes): the level a policy must beat to show it uses vision (``memnav.eval.blind``).
 * ``curve``: a PPO run's learning curve (its ``metrics.csv``) against those levels.
+* ``oracle``: the shortest-path follower on freshly sampled episodes of the first training
+  houses; ``{"success", "spl", "soft_spl", "num_episodes", "episodes", "seconds"}`` to
+  ``--json`` (``memnav.eval.oracle_run``).
 """
 
 from __future__ import annotations
@@ -50,9 +53,9 @@ def _env(args, render: bool = True):
 def _reach_net(path: str | None):
     if not path:
         raise SystemExit("sptm needs --reachability-checkpoint (a stage-1 checkpoint)")
-    from memnav.lit.reachability import ReachabilityModule
+    from memnav.models.reachability import load_reachability_net
 
-    return ReachabilityModule.load_from_checkpoint(path, map_location="cpu").net
+    return load_reachability_net(path)
 
 
 def _agent(name: str, args):
@@ -138,11 +141,11 @@ def video(args) -> None:
 
     if args.ckpt:
         from memnav.eval.agents import PolicyAgent
-        from memnav.lit.ppo import PPOModule
+        from memnav.models.agent import MemoryAgent
 
-        module = PPOModule.load_from_checkpoint(args.ckpt, map_location="cpu")
-        args.views, args.size = module.hparams.views, module.hparams.size
-        agent = PolicyAgent(module, greedy=not args.sample, seed=args.seed)
+        trained = MemoryAgent.from_checkpoint(args.ckpt)
+        args.views, args.size = trained.config.views, trained.config.size
+        agent = PolicyAgent(trained, greedy=not args.sample, seed=args.seed)
     else:
         agent = _agent(args.method, args)
     env = _env(args)
@@ -188,6 +191,18 @@ def curve(args) -> None:
             name, path = "PPO, rolling success (last 100 episodes)", item
         runs.setdefault(name, []).append(path)
     print(plot_curve(runs, args.out, levels, args.title))
+
+
+def oracle(args) -> dict:
+    from memnav.eval.oracle_run import oracle_result
+
+    result = oracle_result(args.num_episodes, args.scenes, tuple(args.difficulties), args.seed,
+                           args.render)
+    write_json_atomic(args.json, result)
+    print(f"oracle over {result['num_episodes']} episodes: success {result['success']:.3f}, "
+          f"SPL {result['spl']:.3f}, SoftSPL {result['soft_spl']:.3f} "
+          f"({result['seconds']:.0f} s) -> {args.json}")
+    return result
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -236,14 +251,23 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--level", action="append", metavar="NAME=VALUE", help="another line")
     c.add_argument("--title", default="success on training houses")
     c.add_argument("--out", required=True)
+    o = sub.add_parser("oracle", help="the shortest-path follower on fresh training episodes")
+    o.add_argument("--num-episodes", type=int, default=200)
+    o.add_argument("--scenes", type=int, default=4, help="number of train houses used")
+    o.add_argument("--difficulties", nargs="+", default=["easy", "medium", "hard"])
+    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--json", type=Path, default=Path("runs/oracle.json"))
+    o.add_argument("--render", action="store_true", help="also render observations (slower)")
     args = p.parse_args(argv)
     if args.which == "curve":  # no GL needed
         return curve(args)
+    if args.which == "oracle" and not args.render:  # no GL needed either
+        return oracle(args)
     from memnav.envs import gl
 
     gl.select_backend()
     commands = {"baselines": baselines, "table": table, "pictures": pictures, "video": video,
-                "blind": blind, "curve": curve}
+                "blind": blind, "curve": curve, "oracle": oracle}
     commands[args.which](args)
 
 

@@ -14,6 +14,7 @@ import torch
 
 from memnav.envs.motion import Action
 from memnav.envs.oracle import follower_for
+from memnav.models.agent import MemoryAgent
 
 
 class RandomAgent:
@@ -72,10 +73,11 @@ class OracleAgent:
 
 
 class PolicyAgent:
-    """A trained policy acting in one env.
+    """A trained policy acting in one env, through its ``MemoryAgent``.
 
     Args:
-        module: a ``PPOModule`` (its policy, frozen reachability net and memory options).
+        agent: a ``MemoryAgent`` (e.g. ``MemoryAgent.from_checkpoint(path)``, or a
+            ``PPOModule``'s ``agent``); put in eval mode.
         greedy: take the most likely action (default) instead of sampling.
         seed: seed of the sampling generator (and of nothing else: no augmentation at test).
     The episodic memory is cleared every episode; the long-term one only when the scene
@@ -84,75 +86,48 @@ class PolicyAgent:
 
     name = "policy"
 
-    def __init__(self, module, greedy: bool = True, seed: int = 0):
-        from memnav.models.memory import NoveltyMemory
-
-        self.module, self.greedy = module, greedy
-        self.policy = module.policy.eval()
-        if module.reach is not None:
-            module.reach.eval()
-        self.device = module.device
+    def __init__(self, agent: MemoryAgent, greedy: bool = True, seed: int = 0):
+        self.agent, self.greedy = agent.eval(), greedy
         self.gen = torch.Generator(device="cpu").manual_seed(seed)
-        self.memory = None
-        if module.hparams.memory != "none":
-            cfg = module.memory_config()
-            self.memory = NoveltyMemory(module.reach.to(self.device), 1, cfg, self.device)
-            self.slot_pose = {"episodic": [None] * cfg.episodic_capacity,
-                              "long_term": [None] * cfg.long_term_capacity}
-        self.scene = None
+        self.acting = agent.begin(1)
+        cfg = agent.config.memory_config()
+        self.slot_pose = {"episodic": [None] * cfg.episodic_capacity,
+                          "long_term": [None] * cfg.long_term_capacity}
         self.attention: np.ndarray | None = None  # last step's weights over memory slots
-        # no augmentation and every network in eval mode: the goal's features and embedding
-        # are computed once per episode, not at every step
-        self.goal_caches = module.goal_caches()
+        self.scene: str | None = None
 
-    def _remember(self, env, obs, start: bool, switch: bool) -> None:
-        if self.memory is None:
+    def _observe(self, env, obs, start: bool, scene: str | None) -> None:
+        out = self.agent.observe(self.acting, torch.as_tensor(obs["rgb"])[None],
+                                 torch.tensor([start]),
+                                 None if scene is None else [scene])
+        if out is None:
             return
-        bufs = {"episodic": self.memory.episodic, "long_term": self.memory.long_term}
         if start:
             self.slot_pose["episodic"] = [None] * len(self.slot_pose["episodic"])
-        if switch and bufs["long_term"] is not None:
+        if scene is not None and scene != self.scene:  # the long-term memory was cleared
             self.slot_pose["long_term"] = [None] * len(self.slot_pose["long_term"])
-        slots = {k: int(b.count[0]) % b.capacity for k, b in bufs.items() if b is not None}
-        dev = self.device
-        out = self.memory.step(torch.as_tensor(obs["rgb"], device=dev)[None],
-                               torch.tensor([start], device=dev), torch.tensor([switch], device=dev))
-        pose = [env.pose.x, env.pose.y]
-        for k, slot in slots.items():
-            if bool(out[f"{k}_stored"][0]):
-                self.slot_pose[k][slot] = pose
+            self.scene = scene
+        for k in ("episodic", "long_term"):
+            if f"{k}_stored" in out and bool(out[f"{k}_stored"][0]):
+                self.slot_pose[k][int(out[f"{k}_slot"][0])] = [env.pose.x, env.pose.y]
 
-    @torch.no_grad()
     def reset(self, env, obs, info) -> None:
-        switch = info["scene_id"] != self.scene
-        self.scene = info["scene_id"]
-        self.state = self.policy.initial_state(1, self.device)
-        self.prev = torch.full((1,), self.policy.config.num_actions, device=self.device)
-        self.not_done = torch.zeros(1, device=self.device)
-        self._remember(env, obs, True, switch)
+        self._observe(env, obs, True, info["scene_id"])
+        self.first = True
 
-    @torch.no_grad()
     def act(self, env, obs, info) -> int:
-        if self.not_done[0] == 1:  # after the first step: store the observation just reached
-            self._remember(env, obs, False, False)
-        memory = None if self.memory is None else self.memory.contents()
-        rgb, goal = (torch.as_tensor(obs[k], device=self.device)[None] for k in ("rgb", "goal"))
-        score = self.module.goal_score(rgb, goal, self.goal_caches.embedding)
-        feats = self.module.cached_features(rgb, goal, self.goal_caches)
-        logits, _, self.state, weights = self.policy(
-            rgb, goal, self.prev, self.state, self.not_done, memory, score, features=feats)
-        if self.greedy:
-            action = logits.argmax(-1)
-        else:
-            action = torch.multinomial(torch.softmax(logits.cpu(), -1), 1, generator=self.gen)[:, 0]
-        self.attention = None if weights is None else weights[0].cpu().numpy()
-        self.prev = action.to(self.device)
-        self.not_done = torch.ones(1, device=self.device)
-        return int(action[0])
+        if not self.first:  # after the first step: store the observation just reached
+            self._observe(env, obs, False, None)
+        self.first = False
+        step = self.agent.act(self.acting,
+                              {k: torch.as_tensor(obs[k])[None] for k in ("rgb", "goal")},
+                              greedy=self.greedy, generator=self.gen)
+        self.attention = None if step.attention is None else step.attention[0].cpu().numpy()
+        return int(step.actions[0])
 
     def memory_positions(self) -> dict[str, list]:
         """Positions (x, y) where the stored memory slots were taken."""
-        if self.memory is None:
+        if self.acting.memory is None:
             return {}
         return {k: [p for p in v if p is not None] for k, v in self.slot_pose.items() if v}
 

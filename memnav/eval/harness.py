@@ -13,9 +13,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from memnav.envs.episodes import SceneSplits
+from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.render import CameraConfig
+from memnav.envs.scene_ids import SceneSplits
 
 EVAL_DIFFICULTIES = ("easy", "medium", "hard", "extra")
 
@@ -37,8 +38,6 @@ def eval_config(split: str = "test", num_scenes: int | None = None, episodes_per
                 render_observations: bool = True, source=None) -> ImageNavConfig:
     """The env config of an evaluation: the first ``num_scenes`` houses of ``split``, or of
     ``source`` (any scene source: your scans, a directory, ``memnav.envs.assets.sources``)."""
-    from memnav.envs.assets.sources import resolve_scenes
-
     ids = list(resolve_scenes(source)) if source else (splits or SceneSplits()).scene_ids(split)
     ids = ids[:num_scenes] if num_scenes else ids
     return ImageNavConfig(scenes=tuple(ids), episodes_per_scene=episodes_per_scene,

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import lightning as L
+import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI
 
@@ -32,16 +33,31 @@ class MemnavCLI(LightningCLI):
         return trainer
 
     def _parse_ckpt_path(self) -> None:
-        """As Lightning's (a checkpoint's hyperparameters override the config), except that
-        evaluation options (``eval_*``) keep the values of the config and command line:
-        they say how to test, not what was trained."""
+        """As Lightning's (a checkpoint's hyperparameters override the config), for modules
+        whose hyperparameters are their grouped options (``PPOModule``) as well as for those
+        Lightning recorded itself, except that the evaluation options (PPO's ``evaluation``
+        group) keep the values of the config and command line: they say how to test, not
+        what was trained."""
         sub = self.config.get("subcommand")
-        init = self.config[sub].get("model", {}).get("init_args") if sub else None
-        keep = {k: v for k, v in (init or {}).items() if k.startswith("eval_")}
-        super()._parse_ckpt_path()
-        if keep:
-            for k, v in keep.items():
-                self.config[sub]["model"]["init_args"][k] = v
+        ckpt_path = self.config[sub].get("ckpt_path") if sub else None
+        if not (ckpt_path and Path(ckpt_path).is_file()):
+            return
+        hparams = torch.load(ckpt_path, weights_only=True, map_location="cpu").get(
+            "hyper_parameters", {})
+        model = self.config[sub].get("model")
+        class_path = hparams.get("_class_path") or (model or {}).get("class_path")
+        init = {k: v for k, v in hparams.items() if k not in ("_class_path", "_instantiator")}
+        if not init or class_path is None:
+            return
+        keep = (model.get("init_args") or {}).get("evaluation") if model is not None else None
+        if keep is not None:
+            init["evaluation"] = keep
+        try:
+            self.config = self.parser.parse_object(
+                {sub: {"model": {"class_path": class_path, "init_args": init}}}, self.config)
+        except SystemExit:
+            sys.stderr.write(f"Parsing of the hyperparameters of {ckpt_path} failed!\n")
+            raise
 
     def add_arguments_to_parser(self, parser):
         # added as CLI callbacks, so a user's --trainer.callbacks cannot drop them; pictures
@@ -60,7 +76,7 @@ def pipeline(stage1: list[str] = (), stage2: list[str] = ()) -> tuple[MemnavCLI,
     first = main(["fit", "--config", str(DEFAULT_CONFIG), *stage1])
     best = first.trainer.checkpoint_callback.best_model_path
     second = main(["fit", "--config", str(DEFAULT_PPO_CONFIG),
-                   "--model.reachability_checkpoint", best, *stage2])
+                   "--model.model.reachability_checkpoint", best, *stage2])
     print(f"\nstage 1 (reachability): {run_dir(first.trainer)}\n"
           f"stage 2 (PPO, episodic memory): {run_dir(second.trainer)}")
     return first, second

@@ -1,5 +1,7 @@
 # Stage 2 of the embedded main job (`python -m memnav.lit fit` with no arguments): the
-# episodic-memory variant at CPU scale for a fixed time, on the stage-1 checkpoint just trained.
+# episodic-memory variant at CPU scale for a fixed time, on the stage-1 checkpoint just
+# trained. The same as configs/ppo/cpu.yaml + configs/ppo/variants/ep_memory.yaml with a
+# 5-minute limit (embedded here: configs/ is not installed with the package).
 seed_everything: 0
 trainer:
   accelerator: cpu
@@ -13,23 +15,23 @@ trainer:
 model:
   class_path: memnav.lit.ppo.PPOModule
   init_args:
-    backbone: small
-    size: 64
-    views: 4
-    hidden: 512
-    memory: episodic
-    reachability_checkpoint: null  # a stage-1 checkpoint (memory variants need one)
-    augment: true
-    num_envs: 4
-    rollout_steps: 64
-    ppo_epochs: 2
-    num_minibatches: 2
-    lr: 2.5e-04
-    train_scenes: 4
-    episodes_per_scene: 100
-    difficulties: [easy]
-    max_steps: 500
-    max_env_steps: null
-checkpoint:
-  every_n_train_steps: 200
-  save_last: true
+    model:
+      backbone: small
+      size: 64
+      views: 4
+      hidden: 512
+      memory: episodic
+      reachability_checkpoint: null  # set by the main job to stage 1's best checkpoint
+      augment: true
+    ppo:
+      num_envs: 4
+      rollout_steps: 64
+      ppo_epochs: 2
+      num_minibatches: 2
+      lr: 2.5e-04
+      max_env_steps: null
+    task:
+      train_scenes: 4
+      episodes_per_scene: 100
+      difficulties: [easy]
+      max_steps: 500

@@ -1,8 +1,9 @@
 """Generalised advantage estimation (Schulman et al. 2016), as in CleanRL's PPO.
 
 ``dones[t]`` marks that the episode ended *after* step t (the next value is not
-bootstrapped); truncated episodes may pass ``dones[t] = 1`` with their final value folded
-into ``rewards[t]`` (``r + gamma * V(s_T)``), the usual correction for time limits.
+bootstrapped). Episodes cut by a time limit pass ``dones[t] = 1`` with their final value
+folded into ``rewards[t]`` (``r + gamma * V(s_T)``), as Stable-Baselines3 does; the collector
+(``memnav.lit.rollout.Collector``) does that fold, so a truncation is not a termination.
 """
 
 from __future__ import annotations

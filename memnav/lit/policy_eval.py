@@ -8,7 +8,9 @@ episode, so the progress bar counts episodes — and writes, in the run director
 SPL) and, with memory, ``<stage>/memory.png``, and the aggregate, with 95 % intervals, into
 ``summary.json``. Logged: ``<stage>/<group>/<metric>`` for easy/medium/hard/extra/overall.
 Evaluation runs in one process (the episode stream is sequential). The ``eval_*`` options
-come from the config and command line even with ``--ckpt_path`` (``MemnavCLI``).
+come from the config and command line even with ``--ckpt_path`` (``MemnavCLI``). The policy
+acts through ``memnav.eval.agents.PolicyAgent`` over the module's ``MemoryAgent``, exactly as
+``python -m memnav.eval`` runs a checkpoint.
 """
 
 from __future__ import annotations
@@ -18,25 +20,27 @@ from torch.utils.data import DataLoader
 from memnav.atomic import write_json_atomic
 from memnav.envs.imagenav import ImageNavEnv
 from memnav.envs.render import CameraConfig
+from memnav.eval.agents import PolicyAgent
 from memnav.eval.harness import eval_config, run_episode
 from memnav.eval.metrics import aggregate, as_json
+from memnav.eval.pictures import best_and_worst, memory_over_episodes
 from memnav.eval.table import markdown
+from memnav.lit.callbacks import RunSummary, run_dir
 
 
 class PolicyEvaluation:
-    """Mixin of ``PPOModule``: its ``eval_*`` hyperparameters set the evaluation."""
+    """Mixin of ``PPOModule``: its ``evaluation`` options (``EvalConfig``) set the evaluation."""
 
     def method_name(self) -> str:
-        h = self.hparams
-        return {"none": "RL baseline" + (" + data aug." if h.augment else ""),
-                "episodic": "+ episodic memory", "long_term": "+ long-term memory"}[h.memory]
+        c = self.agent_config
+        return {"none": "RL baseline" + (" + data aug." if c.augment else ""),
+                "episodic": "+ episodic memory", "long_term": "+ long-term memory"}[c.memory]
 
     def _eval_config(self, split: str):
-        h = self.hparams
-        return eval_config(split, h.eval_scenes, h.eval_episodes_per_scene,
-                           tuple(h.eval_difficulties),
-                           CameraConfig(views=h.views, height=h.size, width=h.size),
-                           max_steps=h.eval_max_steps or h.max_steps, source=h.eval_source)
+        e, c = self.evaluation, self.agent_config
+        return eval_config(split, e.scenes, e.episodes_per_scene, tuple(e.difficulties),
+                           CameraConfig(views=c.views, height=c.size, width=c.size),
+                           max_steps=e.max_steps or self.task.max_steps, source=e.source)
 
     def _eval_loader(self, split: str) -> DataLoader:
         cfg = self._eval_config(split)
@@ -45,7 +49,7 @@ class PolicyEvaluation:
     def _val_in_this_run(self) -> bool:
         """Validation runs for ``validate``, and during ``fit`` only with ``eval_during_fit``
         (each pass is a full evaluation, minutes on a CPU)."""
-        return self.trainer.state.fn != "fit" or self.hparams.eval_during_fit
+        return self.trainer.state.fn != "fit" or self.evaluation.during_fit
 
     def _validating(self) -> bool:
         """As ``_val_in_this_run``, and never for the sanity check."""
@@ -62,24 +66,20 @@ class PolicyEvaluation:
     # ------------------------------------------------------------------ the episode loop
 
     def _eval_begin(self, split: str) -> None:
-        from memnav.eval.agents import PolicyAgent
-
         if self.trainer.world_size > 1:
             raise RuntimeError("policy evaluation runs in one process: use --trainer.devices 1")
-        h = self.hparams
+        e = self.evaluation
         self._eval_split = split
         self._eval_env = ImageNavEnv(self._eval_config(split))
-        self._eval_agent = PolicyAgent(self, greedy=h.eval_greedy, seed=h.eval_seed)
+        self._eval_agent = PolicyAgent(self.agent, greedy=e.greedy, seed=e.seed)
         self._eval_results: list[dict] = []
 
     def _eval_step(self, k: int) -> None:
         env = self._eval_env
-        obs, info = env.reset(seed=self.hparams.eval_seed) if k == 0 else env.reset()
+        obs, info = env.reset(seed=self.evaluation.seed) if k == 0 else env.reset()
         self._eval_results.append(run_episode(self._eval_agent, env, obs, info))
 
     def _eval_end(self) -> None:
-        from memnav.lit.callbacks import RunSummary, run_dir
-
         self._eval_env.close()
         split, results = self._eval_split, self._eval_results
         table = aggregate(results)
@@ -92,12 +92,10 @@ class PolicyEvaluation:
         text = markdown({self.method_name(): table})
         (out / "table.md").parent.mkdir(parents=True, exist_ok=True)
         (out / "table.md").write_text(text)
-        from memnav.eval.pictures import best_and_worst, memory_over_episodes
-
         pics = {"trajectories_png": str(best_and_worst(results, out / "trajectories.png"))}
-        if self.hparams.memory != "none":
+        if self.agent_config.memory != "none":
             pics["memory_png"] = str(memory_over_episodes(results, out / "memory.png"))
-        source = self.hparams.eval_source
+        source = self.evaluation.source
         where = f"scenes {source} (eval_source)" if source else f"{split} split"
         print(f"\n{where}, {len(results)} episodes:\n{text}")
         for cb in self.trainer.callbacks:

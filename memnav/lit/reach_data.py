@@ -21,9 +21,9 @@ from torch.utils.data import DataLoader, Dataset
 from tqdm import tqdm
 
 from memnav.envs.assets.sources import resolve_scenes
-from memnav.envs.episodes import SceneSplits
 from memnav.envs.random_walk import WalkConfig, collect, load
 from memnav.envs.render import CameraConfig
+from memnav.envs.scene_ids import SceneSplits
 
 
 def sample_pairs(length: int, pairs: int, k: int, negative_gap: int,

@@ -41,7 +41,7 @@ class GoalCache:
 
 
 class GoalCaches(NamedTuple):
-    """A policy's goal caches for one batch of envs (``PPOModule.goal_caches``)."""
+    """A policy's goal caches for one batch of envs (``MemoryAgent.begin``)."""
 
     features: GoalCache
     """Per-view features from the policy's encoder."""

@@ -46,10 +46,14 @@ class MemoryBuffer:
         rows = mask.nonzero(as_tuple=True)[0]
         if rows.numel() == 0:
             return
-        slots = self.count[rows] % self.capacity
+        slots = self.next_slot()[rows]
         self.data[rows, slots] = emb[rows].to(self.data.dtype)
         self.valid[rows, slots] = True
         self.count[rows] += 1
+
+    def next_slot(self) -> torch.Tensor:
+        """The slot each env's next write goes to ``(num_envs,)``."""
+        return self.count % self.capacity
 
     def size(self) -> torch.Tensor:
         return self.valid.sum(1)
@@ -91,36 +95,64 @@ class NoveltyMemory:
         scores = self.reach.compare(emb, buf.data)  # (N, C)
         return scores.masked_fill(~buf.valid, 0.0).max(1).values
 
+    def _buffers(self) -> list[MemoryBuffer]:
+        return [self.episodic] + ([self.long_term] if self.long_term is not None else [])
+
     @torch.no_grad()
     def step(self, pano: torch.Tensor, episode_start: torch.Tensor,
              scene_switch: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Updates the memories with the current panoramas ``(N, V, H, W, 3)``.
 
         ``episode_start`` (N,) clears episodic memories before the write; ``scene_switch``
-        (N,) clears long-term ones. Returns the embeddings and what was stored.
+        (N,) clears long-term ones. Returns the embeddings, each buffer's score, what it
+        stored (``<buffer>_stored``) and the slot it wrote (``<buffer>_slot``).
         """
         emb = self.reach.embed(pano)
         self.episodic.reset(episode_start)
-        r = self.novelty(emb, self.episodic)
-        store = r < self.config.threshold
-        self.episodic.add(emb, store)
-        out = {"embedding": emb, "episodic_score": r, "episodic_stored": store}
-        if self.long_term is not None:
-            if scene_switch is not None:
-                self.long_term.reset(scene_switch)
-            r_lt = self.novelty(emb, self.long_term)
-            store_lt = r_lt < self.config.threshold
-            self.long_term.add(emb, store_lt)
-            out.update(long_term_score=r_lt, long_term_stored=store_lt)
+        if self.long_term is not None and scene_switch is not None:
+            self.long_term.reset(scene_switch)
+        out = {"embedding": emb}
+        for name, buf in zip(("episodic", "long_term"), self._buffers()):
+            r = self.novelty(emb, buf)
+            store = r < self.config.threshold
+            out.update({f"{name}_score": r, f"{name}_stored": store,
+                        f"{name}_slot": buf.next_slot()})
+            buf.add(emb, store)
         return out
+
+    @torch.no_grad()
+    def peek(self, pano: torch.Tensor, rows: torch.Tensor
+             ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``contents()`` of envs ``rows`` as ``step`` with panoramas ``pano`` ``(len(rows), V,
+        H, W, 3)`` (no episode start) would leave them, the memories untouched: what the
+        policy would attend to at an episode's final observation, which the envs replace by
+        the next episode's first (the value bootstrapped at a time-limit truncation)."""
+        emb = self.reach.embed(pano)
+        parts = []
+        for buf in self._buffers():
+            data, valid = buf.data[rows].clone(), buf.valid[rows].clone()
+            r = self.reach.compare(emb, data).masked_fill(~valid, 0.0).max(1).values
+            at = (r < self.config.threshold).nonzero(as_tuple=True)[0]
+            slot = buf.next_slot()[rows][at]
+            data[at, slot], valid[at, slot] = emb[at], True
+            parts.append((data, valid))
+        return self._join(parts)
 
     def contents(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """All slots the policy attends to: (embeddings (N, S, D), valid (N, S), type (N, S))
         with type 0 for episodic and 1 for long-term slots."""
-        data, valid = self.episodic.state()
-        kind = torch.zeros_like(valid, dtype=torch.long)
-        if self.long_term is not None:
-            d2, v2 = self.long_term.state()
-            data, valid = torch.cat([data, d2], 1), torch.cat([valid, v2], 1)
-            kind = torch.cat([kind, torch.ones_like(v2, dtype=torch.long)], 1)
+        return self._join([buf.state() for buf in self._buffers()])
+
+    @staticmethod
+    def _join(parts: list[tuple[torch.Tensor, torch.Tensor]]
+              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        data = torch.cat([d for d, _ in parts], 1)
+        valid = torch.cat([v for _, v in parts], 1)
+        kind = torch.cat([torch.full_like(v, k, dtype=torch.long)
+                          for k, (_, v) in enumerate(parts)], 1)
         return data, valid, kind
+
+    @property
+    def slots(self) -> int:
+        """Slots the policy attends to (episodic + long-term)."""
+        return sum(buf.capacity for buf in self._buffers())

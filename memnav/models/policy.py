@@ -48,7 +48,7 @@ class PolicyConfig:
     short CPU budgets, where the policy cannot learn that comparison from reward in time)."""
     aux_outputs: int = 0
     """Outputs of an auxiliary head over the heads' input (``aux``; 0: none), trained by a
-    supervised loss (``PPOModule.aux_coef``) and never read by the actor."""
+    supervised loss (``PPOConfig.aux_coef``) and never read by the actor."""
     memory: bool = False
     """Attend over memory (episodic and, if given, long-term slots)."""
     memory_dim: int = 512

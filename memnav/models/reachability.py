@@ -8,6 +8,10 @@ against every stored embedding with ``compare``.
 
 from __future__ import annotations
 
+import inspect
+import pickle
+from pathlib import Path
+
 import torch
 from torch import nn
 
@@ -31,6 +35,9 @@ class ReachabilityNet(nn.Module):
         if pair_features not in ("cat", "symmetric"):
             raise ValueError(f"pair_features: expected 'cat' or 'symmetric', got {pair_features!r}")
         self.pair_features = pair_features
+        self.args = dict(backbone=backbone, norm=norm, views=views, hidden=hidden,
+                         pair_features=pair_features)
+        """The constructor's arguments: a stage-2 checkpoint records them to rebuild the net."""
         self.g = PanoramaEncoder(backbone, norm, aggregation="sum", views=views)
         d = self.g.out_dim
         n_in = 2 * d if pair_features == "cat" else 4 * d
@@ -62,3 +69,21 @@ class ReachabilityNet(nn.Module):
             return torch.sigmoid(self.logits(query.expand_as(memory), memory))
         q = query.unsqueeze(1).expand_as(memory)
         return torch.sigmoid(self.logits(q, memory))
+
+
+def load_reachability_net(path: str | Path) -> ReachabilityNet:
+    """The network of a stage-1 checkpoint (``ReachabilityModule``'s, written by Lightning),
+    read without Lightning: its hyperparameters give the architecture, ``net.*`` the weights.
+    Errors name the file."""
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        hp, sd = ckpt["hyper_parameters"], ckpt["state_dict"]
+    except (OSError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as e:
+        raise ValueError(f"{path}: expected a stage-1 (reachability) checkpoint ({e})") from e
+    names = inspect.signature(ReachabilityNet).parameters
+    net = ReachabilityNet(**{k: hp[k] for k in names if k in hp})
+    weights = {k.removeprefix("net."): v for k, v in sd.items() if k.startswith("net.")}
+    if not weights:
+        raise ValueError(f"{path}: no 'net.*' weights: not a stage-1 (reachability) checkpoint")
+    net.load_state_dict(weights)
+    return net.eval()

@@ -1,9 +1,12 @@
-"""Scene assets beyond procedural houses: mesh scenes (scans, exports), MJCF worlds, scene
-manifests, and the GLB exporter. ``load_model(scene_id)`` turns any scene id into a model.
+"""Scene files beyond houses: mesh scenes (scans, exports), MJCF worlds, scene manifests,
+and the GLB exporter. ``load_file(path)`` compiles one into a ``LoadedModel``; every scene id,
+houses included, goes through ``memnav.envs.scene_ids.load_model``.
 
-Scene ids: ``house_<seed>`` (procedural), a HouseSpec ``.json``, an MJCF ``.xml``, a mesh
-(``.glb .gltf .obj .ply .stl``), or a manifest ``.json`` with ``"format": "memnav.scene/1"``
-naming a mesh or MJCF file and its options (``up_axis``, ``scale``, ``floor_z``).
+A scene file is an MJCF ``.xml``, a mesh (``.glb .gltf .obj .ply .stl``), or a manifest
+``.json`` with ``"format": "memnav.scene/1"`` naming a mesh or MJCF file and its options
+(``up_axis``, ``scale``, ``floor_z``). The file formats (this module, ``mesh_scene``,
+``gltf``, ``furniture_meshes``, ``fingerprint``) import nothing of scene ids, houses, episodes
+or scenes: ``memnav.envs.scene_ids``, ``sources`` and ``generate`` build on them.
 """
 
 from __future__ import annotations
@@ -40,11 +43,32 @@ def manifest_target(doc, path: Path) -> Path | None:
     return None
 
 
+def is_manifest(path: Path) -> bool:
+    """Whether ``path`` is an existing ``.json`` scene manifest (``"format": "memnav.scene/1"``);
+    a ``.json`` that is not valid JSON raises ``ValueError`` naming the file."""
+    if path.suffix.lower() != ".json" or not path.is_file():
+        return False
+    try:
+        doc = json.loads(path.read_text())
+    except ValueError as e:
+        raise ValueError(f"{path}: not valid JSON ({e})") from e
+    return isinstance(doc, dict) and doc.get("format") == MANIFEST
+
+
+def is_asset_file(path: Path) -> bool:
+    """Whether ``load_file`` reads ``path``: a mesh or MJCF name (it need not exist: loading
+    then says so) or an existing manifest. Houses (HouseSpec JSON) are not asset files."""
+    return path.suffix.lower() in (*MESH_SUFFIXES, ".xml") or is_manifest(path)
+
+
 def _manifest(path: Path) -> LoadedModel:
     d = json.loads(path.read_text())
     target = manifest_target(d, path)
     if target is None:
         raise ValueError(f"{path}: a {MANIFEST} manifest needs 'scene' (a mesh or MJCF file)")
+    if target.suffix.lower() not in (*MESH_SUFFIXES, ".xml"):
+        raise ValueError(f"{path}: a {MANIFEST} manifest names a mesh ({' '.join(MESH_SUFFIXES)}) "
+                         f"or MJCF .xml file, not {d['scene']!r}")
     target = target.resolve()
     known = {f.name for f in fields(MeshSceneConfig)}
     unknown = set(d) - known - {"format", "scene", "floor_z", "description"}
@@ -52,22 +76,20 @@ def _manifest(path: Path) -> LoadedModel:
         raise ValueError(f"{path}: unknown field(s) {sorted(unknown)}; expected scene, floor_z, "
                          f"description, {sorted(known)}")
     cfg = MeshSceneConfig(**{k: v for k, v in d.items() if k in known})
-    loaded = load_model(str(target), cfg)
+    loaded = load_file(target, cfg)
     if d.get("floor_z") is not None:
         loaded.floor_z = float(d["floor_z"])
     return loaded
 
 
-def load_model(scene_id: str, mesh_config: MeshSceneConfig | None = None) -> LoadedModel:
-    """Any scene id -> ``LoadedModel`` (errors name the file)."""
-    from memnav.envs.builder import build_model
-    from memnav.envs.episodes import load_scene
-
-    path = Path(scene_id)
+def load_file(path: str | Path, mesh_config: MeshSceneConfig | None = None) -> LoadedModel:
+    """A scene file (mesh, MJCF or manifest; see the module docstring) -> ``LoadedModel``;
+    ``mesh_config`` applies to a mesh. Errors name the file."""
+    source, path = str(path), Path(path)
     suffix = path.suffix.lower()
     if suffix in MESH_SUFFIXES:
         spec, floor_z = mesh_spec(path, mesh_config)
-        return LoadedModel(spec.compile(), None, floor_z, scene_id, floor_support=True)
+        return LoadedModel(spec.compile(), None, floor_z, source, floor_support=True)
     if suffix == ".xml":
         if not path.exists():
             raise ValueError(f"{path}: no such MJCF file")
@@ -75,13 +97,8 @@ def load_model(scene_id: str, mesh_config: MeshSceneConfig | None = None) -> Loa
             model = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as e:
             raise ValueError(f"{path}: MuJoCo cannot load it: {e}") from e
-        return LoadedModel(model, None, 0.0, scene_id)
-    if suffix == ".json" and path.exists():
-        try:
-            fmt = json.loads(path.read_text()).get("format")
-        except ValueError as e:
-            raise ValueError(f"{path}: not valid JSON ({e})") from e
-        if fmt == MANIFEST:
-            return _manifest(path)
-    spec = load_scene(scene_id)  # procedural or HouseSpec JSON (its own errors)
-    return LoadedModel(build_model(spec), spec, 0.0, scene_id)
+        return LoadedModel(model, None, 0.0, source)
+    if is_manifest(path):
+        return _manifest(path)
+    raise ValueError(f"{path}: not a scene file: expected a mesh ({' '.join(MESH_SUFFIXES)}), "
+                     f"an MJCF .xml or a {MANIFEST} manifest .json")

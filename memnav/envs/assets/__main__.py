@@ -9,6 +9,13 @@ from __future__ import annotations
 import argparse
 import sys
 
+from memnav.envs import gl
+from memnav.envs.assets.export import export_glb
+from memnav.envs.assets.generate import house_config, parse_seeds, write_houses
+from memnav.envs.builder import make_data
+from memnav.envs.scene import Scene
+from memnav.envs.scene_ids import load_model, procedural_scene_id
+
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m memnav.envs.assets", description=__doc__)
@@ -30,31 +37,19 @@ def main(argv: list[str] | None = None) -> None:
                    help="per room, the probability of placing one mesh piece (default 0.5)")
     args = p.parse_args(argv)
     if args.which == "generate":
-        from memnav.envs.assets.generate import house_config, parse_seeds, write_houses
-
         cfg = house_config(args.config, mesh_furniture=args.mesh_furniture,
                            mesh_furniture_prob=args.mesh_furniture_prob)
         paths = write_houses(parse_seeds(args.seeds), args.out, cfg)
         print(f"{len(paths)} houses -> {args.out}")
         return
-    from memnav.envs import gl
-
     gl.select_backend()
-    from memnav.envs.assets import load_model
-    from memnav.envs.builder import make_data
-    from memnav.envs.episodes import procedural_scene_id
-
     scene_id = procedural_scene_id(args.seed) if getattr(args, "seed", None) is not None \
         else args.scene
     if args.which == "export":
-        from memnav.envs.assets.export import export_glb
-
         loaded = load_model(scene_id)
         out = export_glb(loaded.model, make_data(loaded.model), args.out, args.texture_size)
         print(f"{scene_id} -> {out} ({out.stat().st_size / 1e6:.1f} MB)")
         return
-    from memnav.envs.scene import Scene
-
     scene = Scene.load(scene_id)
     g = scene.grid
     print(f"{scene_id}: {scene.model.ngeom} geoms, {scene.model.nmesh} meshes, "

@@ -14,8 +14,8 @@ import re
 from dataclasses import fields
 from pathlib import Path
 
-from memnav.envs.episodes import procedural_scene_id
 from memnav.envs.layout import HouseConfig, generate_house
+from memnav.envs.scene_ids import procedural_scene_id
 
 
 def parse_seeds(text: str) -> list[int]:

@@ -15,6 +15,7 @@ import re
 from pathlib import Path
 
 from memnav.envs.assets import MESH_SUFFIXES, manifest_target
+from memnav.envs.scene_ids import SceneSplits, procedural_scene_id
 
 SCENE_SUFFIXES = (".json", ".xml", *MESH_SUFFIXES)
 _RANGE = re.compile(r"^procedural:(\d+)-(\d+)$")
@@ -23,8 +24,6 @@ _SPLIT = re.compile(r"^split:(train|val|test)(?::(\d+))?$")
 
 def resolve_scenes(source) -> tuple[str, ...]:
     """Scene ids of ``source`` (see the module docstring); errors name the bad entry."""
-    from memnav.envs.episodes import SceneSplits, procedural_scene_id
-
     if isinstance(source, (list, tuple)):
         out: list[str] = []
         for s in source:

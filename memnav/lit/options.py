@@ -1,0 +1,150 @@
+"""Stage 2's options, grouped: PPO, the training task, the env workers, the evaluation.
+
+With ``memnav.models.agent.AgentConfig`` (what the agent is) these are ``PPOModule``'s
+arguments; in YAML each is a mapping under ``model.init_args`` (``ppo:``, ``task:``,
+``workers:``, ``evaluation:``, and ``model:`` for the agent), on the command line
+``--model.ppo.lr 1e-4``. Checkpoints store them as plain dicts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+from memnav.envs.imagenav import ImageNavConfig
+from memnav.envs.render import CameraConfig
+from memnav.envs.scene_ids import SceneSplits
+
+Sources = list[str] | str | None
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """The PPO algorithm (paper values where the paper gives them)."""
+
+    num_envs: int = 16
+    """Envs per rank."""
+    rollout_steps: int = 64
+    """Steps per env per rollout (paper: 64)."""
+    ppo_epochs: int = 2
+    """Passes over each rollout (paper: 2)."""
+    num_minibatches: int = 2
+    """Minibatches per pass, split by env (whole sequences)."""
+    lr: float = 9e-5
+    """Adam learning rate (paper: 9e-5)."""
+    gamma: float = 0.99
+    """Discount."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    clip: float = 0.2
+    """PPO ratio clip."""
+    value_coef: float = 0.5
+    """Weight of the value loss."""
+    entropy_coef: float = 0.01
+    """Weight of the entropy bonus."""
+    max_grad_norm: float = 0.5
+    """Gradient norm clip."""
+    aux_coef: float = 0.0
+    """Weight of the auxiliary loss of the agent's ``aux_head`` (0: none; not in the paper)."""
+    max_env_steps: int | None = None
+    """Stop after this many env steps over all ranks (paper: 500M)."""
+
+    def __post_init__(self):
+        if self.aux_coef < 0:
+            raise ValueError(f"aux_coef must be >= 0, got {self.aux_coef}")
+        if self.num_envs % self.num_minibatches:
+            raise ValueError(f"num_envs={self.num_envs} must be divisible by "
+                             f"num_minibatches={self.num_minibatches}")
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The training episodes and their reward."""
+
+    train_scenes: int = 72
+    """Houses of the train split."""
+    scenes: Sources = None
+    """Train on these scenes instead (any scene source: ids, files, directories,
+    'procedural:A-B', 'split:NAME[:N]')."""
+    episodes_per_scene: int = 100
+    """Consecutive episodes per house."""
+    difficulties: tuple[str, ...] = ("easy", "medium", "hard")
+    """Episode bins."""
+    max_steps: int = 500
+    """Episode step limit (a truncation, bootstrapped)."""
+    slack_reward: float = -0.01
+    """Reward per step (paper and Habitat: -0.01)."""
+    progress_reward: float = 1.0
+    """Weight of the geodesic-progress reward (paper: 1)."""
+    progress_mode: str = "delta"
+    """'delta' (paper) or 'best': only new closest approaches pay (not in the paper)."""
+    success_reward: float = 2.5
+    """Bonus of a successful STOP."""
+    failed_stop_reward: float = 0.0
+    """Reward of a STOP outside the success radius (paper: 0)."""
+
+    def env_config(self, camera: CameraConfig, goal_direction_info: bool = False
+                   ) -> ImageNavConfig:
+        scenes = self.scenes or SceneSplits(train=self.train_scenes).scene_ids("train")
+        return ImageNavConfig(scenes=scenes, episodes_per_scene=self.episodes_per_scene,
+                              difficulties=tuple(self.difficulties), max_steps=self.max_steps,
+                              slack_reward=self.slack_reward,
+                              progress_reward=self.progress_reward,
+                              progress_mode=self.progress_mode,
+                              success_reward=self.success_reward,
+                              failed_stop_reward=self.failed_stop_reward,
+                              goal_direction_info=goal_direction_info, camera=camera)
+
+
+@dataclass(frozen=True)
+class WorkerConfig:
+    """The env worker processes."""
+
+    vector_context: str | None = None
+    """Multiprocessing context ('fork', 'spawn'; None: platform default); 'sync' runs the
+    envs in this process."""
+    env_step_timeout: float = 300.0
+    """Seconds an env step may take before its workers count as hung."""
+    max_env_restarts: int = 3
+    """Rebuilds of crashed env workers before the run stops with an error naming the scene
+    and episode."""
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """``validate``/``test`` (their values come from the config and command line even with
+    ``--ckpt_path``: they say how to test, not what was trained)."""
+
+    scenes: int | None = None
+    """Houses of the val/test split evaluated (None: all)."""
+    episodes_per_scene: int = 20
+    """Consecutive episodes per house (paper: 100; the long-term memory persists over them)."""
+    difficulties: tuple[str, ...] = ("easy", "medium", "hard", "extra")
+    """Bins, round robin."""
+    greedy: bool = True
+    """Argmax actions (else sampled)."""
+    seed: int = 0
+    """Episode stream and sampling."""
+    max_steps: int | None = None
+    """Episode step limit (None: the task's)."""
+    source: Sources = None
+    """Evaluate on these scenes instead of the val/test split (any scene source)."""
+    during_fit: bool = False
+    """Also evaluate on the val split when fit ends an epoch (minutes on a CPU)."""
+
+
+def coerce(cls: type, value: Any):
+    """``value`` as a ``cls`` dataclass: an instance, a mapping (YAML, a checkpoint's
+    hyperparameters) or None (the defaults). Unknown keys are an error naming them."""
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if hasattr(value, "items"):
+        known = {f.name for f in fields(cls)}
+        unknown = set(value) - known
+        if unknown:
+            raise ValueError(f"{cls.__name__}: unknown option(s) {sorted(unknown)}; expected "
+                             f"{sorted(known)}")
+        return cls(**dict(value))
+    raise TypeError(f"{cls.__name__}: expected a mapping, got {type(value).__name__}")

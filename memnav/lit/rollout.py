@@ -1,0 +1,205 @@
+"""PPO rollouts: preallocated storage and the collector that fills it.
+
+``RolloutBuffer`` holds one rollout, ``(T, N, ...)`` per step, allocated once with shapes
+fixed at construction and filled in place (Stable-Baselines3's ``RolloutBuffer``): the
+inputs the agent saw at act time (uint8 panoramas, previous action, episode-start masks,
+memory contents, R(x_t, goal), reused encoder features), its outputs, rewards, dones, and the
+LSTM state at the rollout's start, so the update can recompute every step exactly.
+
+``Collector`` steps a vector env with a ``MemoryAgent`` for ``T`` steps. Time limits are not
+terminations: a truncated step's reward gets ``gamma * V(s_T)`` of the final observation (the
+one before the autoreset), as SB3's ``collect_rollouts`` does; terminated steps (and steps cut
+by an env-worker restart) get none.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from memnav.lit.gae import gae
+from memnav.models.agent import AUX_OUTPUTS, ActResult, MemoryAgent
+
+EPISODE_METRICS = ("success", "spl", "soft_spl", "distance_to_goal")
+
+
+@dataclass(frozen=True)
+class RolloutShape:
+    """What one rollout stores, beyond the ``(T, N)`` steps."""
+
+    steps: int
+    """T, env steps per rollout."""
+    envs: int
+    """N, envs stepped together."""
+    pano: tuple[int, ...]
+    """One panorama ``(V, H, W, 3)``."""
+    lstm: tuple[int, int]
+    """LSTM (layers, hidden)."""
+    memory: tuple[int, int] | None = None
+    """Memory (slots, embedding size), None without memory."""
+    goal_score: bool = False
+    """Whether the policy reads R(x_t, goal)."""
+    aux: int = 0
+    """Auxiliary label size (0: none)."""
+    features: tuple[int, int] | None = None
+    """Per-view features (V, D) reused by the update, None when it re-encodes."""
+
+    @classmethod
+    def of(cls, agent: MemoryAgent, steps: int, envs: int, aux: bool = False) -> "RolloutShape":
+        c, p = agent.config, agent.policy.config
+        memory = None
+        if c.memory != "none":
+            memory = (agent.begin(1).memory.slots, agent.reach.embed_dim)
+        return cls(steps, envs, (c.views, c.size, c.size, 3), (p.lstm_layers, p.hidden), memory,
+                   c.goal_reachability, AUX_OUTPUTS if aux else 0,
+                   (c.views, agent.policy.encoder.out_dim) if agent.caches_features else None)
+
+
+class RolloutBuffer:
+    """One rollout, preallocated (``RolloutShape``) on ``device`` and filled in place."""
+
+    def __init__(self, shape: RolloutShape, device: torch.device | str = "cpu"):
+        self.shape = sh = shape
+        t, n, dev = sh.steps, sh.envs, device
+        f32 = dict(dtype=torch.float32, device=dev)
+        self.rgb = torch.zeros(t, n, *sh.pano, dtype=torch.uint8, device=dev)
+        self.goal = torch.zeros_like(self.rgb)
+        self.prev_action = torch.zeros(t, n, dtype=torch.long, device=dev)
+        self.actions = torch.zeros_like(self.prev_action)
+        self.not_done, self.logprobs, self.values, self.rewards, self.dones = (
+            torch.zeros(t, n, **f32) for _ in range(5))
+        layers, hidden = sh.lstm
+        self.state0 = (torch.zeros(layers, n, hidden, **f32), torch.zeros(layers, n, hidden, **f32))
+        self.last_value = torch.zeros(n, **f32)
+        self.memory = None
+        if sh.memory is not None:
+            slots, dim = sh.memory
+            self.memory = (torch.zeros(t, n, slots, dim, **f32),
+                           torch.zeros(t, n, slots, dtype=torch.bool, device=dev),
+                           torch.zeros(t, n, slots, dtype=torch.long, device=dev))
+        self.goal_score = torch.zeros(t, n, **f32) if sh.goal_score else None
+        self.aux_target = torch.zeros(t, n, sh.aux, **f32) if sh.aux else None
+        self.obs_feats = self.goal_feats = None
+        if sh.features is not None:
+            self.obs_feats = torch.zeros(t, n, *sh.features, **f32)
+            self.goal_feats = torch.zeros_like(self.obs_feats)
+
+    def add(self, t: int, obs: dict[str, torch.Tensor], step: ActResult,
+            aux_target: torch.Tensor | None = None) -> None:
+        """Step ``t``'s observations and what the agent did with them."""
+        self.rgb[t], self.goal[t] = obs["rgb"], obs["goal"]
+        self.prev_action[t], self.not_done[t] = step.prev_action, step.not_done
+        self.actions[t], self.logprobs[t], self.values[t] = step.actions, step.log_probs, step.values
+        if self.memory is not None:
+            for buf, m in zip(self.memory, step.memory):
+                buf[t] = m
+        if self.goal_score is not None:
+            self.goal_score[t] = step.goal_score
+        if self.aux_target is not None:
+            self.aux_target[t] = aux_target
+        if self.obs_feats is not None:
+            self.obs_feats[t], self.goal_feats[t] = step.features
+
+    def compute_returns_and_advantage(self, gamma: float, lam: float
+                                      ) -> tuple[torch.Tensor, torch.Tensor]:
+        """GAE advantages and returns ``(T, N)`` (``memnav.lit.gae``)."""
+        return gae(self.rewards, self.values, self.dones, self.last_value, gamma, lam)
+
+
+class Collector:
+    """Steps ``envs`` (a vector env, SAME_STEP autoreset) with ``agent`` into rollouts.
+
+    Args:
+        agent: the acting agent (its acting state for these envs is the collector's).
+        envs: the vector env; ``reset`` is called here with ``seed``.
+        gamma: discount of the truncation bootstrap.
+        aux: also store the auxiliary labels (needs the envs' ``goal_direction_info``).
+        seed: of the envs' first reset.
+        generator: of the action sampling (None: torch's global generator).
+    """
+
+    def __init__(self, agent: MemoryAgent, envs, gamma: float, aux: bool = False, seed: int = 0,
+                 generator: torch.Generator | None = None):
+        self.agent, self.envs, self.gamma, self.aux = agent, envs, gamma, aux
+        self.generator = generator
+        self.device = agent.device
+        self.num_envs = n = envs.num_envs
+        obs, info = envs.reset(seed=seed)
+        self.obs = self._tensor(obs)
+        self.acting = agent.begin(n)
+        # the memories always include the current observation
+        agent.observe(self.acting, self.obs["rgb"], torch.ones(n, dtype=torch.bool),
+                      list(info["scene_id"]))
+        self.aux_target = self._aux_target(info)
+        self.stats = {k: deque(maxlen=100) for k in (*EPISODE_METRICS, "episode_length")}
+        self.episode_length = np.zeros(n, int)
+        self.env_steps = 0
+        self.sim_seconds = 0.0
+        """Time spent waiting for the envs in the last ``collect``."""
+
+    def _tensor(self, obs: dict) -> dict[str, torch.Tensor]:
+        return {k: torch.as_tensor(v, device=self.device) for k, v in obs.items()}
+
+    def _aux_target(self, info: dict) -> torch.Tensor | None:
+        """(N, 3) auxiliary labels of the observations ``info`` came with: the shortest
+        path's direction (cos, sin) and the geodesic distance / 3 m."""
+        if not self.aux:
+            return None
+        cols = [info["goal_cos"], info["goal_sin"], np.asarray(info["distance_to_goal"]) / 3.0]
+        return torch.as_tensor(np.stack(cols, -1), dtype=torch.float32, device=self.device)
+
+    @torch.no_grad()
+    def collect(self, buf: RolloutBuffer) -> RolloutBuffer:
+        """Fills ``buf`` with the next ``buf.shape.steps`` steps of every env."""
+        s = self.acting
+        for h, h0 in zip(buf.state0, s.state):
+            h.copy_(h0)
+        self.sim_seconds = 0.0
+        for t in range(buf.shape.steps):
+            step = self.agent.act(s, self.obs, generator=self.generator)
+            buf.add(t, self.obs, step, self.aux_target)
+            t0 = time.perf_counter()
+            obs, reward, term, trunc, info = self.envs.step(step.actions.cpu().numpy())
+            self.sim_seconds += time.perf_counter() - t0
+            reward = torch.as_tensor(reward, dtype=torch.float32, device=self.device)
+            done = np.logical_or(term, trunc)
+            if "restarted" not in info:  # cut by a worker restart: no final observation
+                self._bootstrap_truncated(reward, term, trunc, info)
+            buf.rewards[t] = reward
+            buf.dones[t] = torch.as_tensor(done, dtype=torch.float32, device=self.device)
+            self._record(done, info)
+            self.obs = self._tensor(obs)
+            self.aux_target = self._aux_target(info)  # SAME_STEP autoreset: labels of obs
+            self.agent.observe(s, self.obs["rgb"], torch.as_tensor(done),
+                               list(info["scene_id"]))
+        buf.last_value.copy_(self.agent.value(s, self.obs))
+        self.env_steps += buf.shape.steps * self.num_envs
+        return buf
+
+    def _bootstrap_truncated(self, reward: torch.Tensor, term, trunc, info: dict) -> None:
+        """``reward += gamma * V(final observation)`` where the time limit cut the episode."""
+        rows = np.flatnonzero(np.logical_and(trunc, np.logical_not(term)))
+        if rows.size == 0:
+            return
+        final = [info["final_obs"][i] for i in rows]
+        rgb, goal = (torch.as_tensor(np.stack([o[k] for o in final]), device=self.device)
+                     for k in ("rgb", "goal"))
+        idx = torch.as_tensor(rows, device=self.device)
+        reward[idx] += self.gamma * self.agent.final_values(self.acting, idx, rgb, goal)
+
+    def _record(self, done: np.ndarray, info: dict) -> None:
+        self.episode_length += 1
+        if "restarted" in info:  # env workers were rebuilt: the cut episodes have no metrics
+            self.episode_length[:] = 0
+            return
+        final = info.get("final_info", {})
+        for i in np.flatnonzero(done):
+            for k in EPISODE_METRICS:
+                if k in final:
+                    self.stats[k].append(float(final[k][i]))
+            self.stats["episode_length"].append(int(self.episode_length[i]))
+            self.episode_length[i] = 0

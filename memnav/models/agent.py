@@ -1,0 +1,331 @@
+"""The acting agent of stage 2: one home for the step from observations to actions.
+
+``MemoryAgent`` owns the ``ActorCritic``, the frozen stage-1 reachability network, the
+per-view augmentation, and — for a batch of envs — the recurrent state, the novelty memories
+and the goal caches. PPO collection (``memnav.lit.rollout``) and evaluation
+(``memnav.eval.agents.PolicyAgent``) both act through it, so they see the same inputs.
+
+A batch is driven as: ``begin(n)`` → for every new observation ``observe(rgb,
+episode_start, scene_ids)`` (episode starts reset the LSTM and the episodic memory, a scene
+change the long-term memory; the memories always include the current observation) →
+``act(obs)``. ``MemoryAgent.from_checkpoint`` loads a stage-2 checkpoint without Lightning.
+"""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import NamedTuple, Sequence
+
+import torch
+from torch import nn
+
+from memnav.models.augment import PanoramaAugment
+from memnav.models.encoder import PanoramaEncoder
+from memnav.models.goal_cache import GoalCache, GoalCaches
+from memnav.models.memory import MemoryConfig, NoveltyMemory
+from memnav.models.policy import ActorCritic, PolicyConfig
+from memnav.models.reachability import ReachabilityNet, load_reachability_net
+
+MEMORY_KINDS = ("none", "episodic", "long_term")
+AUX_OUTPUTS = 3
+"""The auxiliary head's outputs: the shortest path's direction (cos, sin) and distance / 3 m."""
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """What the agent is: the policy's architecture, its inputs and its memories."""
+
+    backbone: str = "resnet18"
+    """Per-view encoder: 'resnet18' (paper) or 'small' (CPU)."""
+    size: int = 128
+    """Pixels per view side."""
+    views: int = 4
+    """Views per panorama."""
+    hidden: int = 512
+    """Width of the observation FC layer and of the LSTM (paper: 512)."""
+    head_hidden: int = 512
+    """Hidden width of the actor and critic heads (0: linear heads)."""
+    memory: str = "none"
+    """'none', 'episodic' or 'long_term' (episodic + long-term), the paper's variants."""
+    reachability_checkpoint: str | None = None
+    """Stage-1 checkpoint whose frozen network fills the memories (and scores the goal)."""
+    threshold: float = 0.5
+    """Memory novelty threshold tau."""
+    augment: bool = True
+    """Per-view augmentation (random crop + colour jitter) at act and update time in training."""
+    goal_reachability: bool = False
+    """Also feed the policy R(x_t, goal) of the frozen stage-1 network (not in the paper)."""
+    encoder_checkpoint: str | None = None
+    """Stage-1 checkpoint whose g initialises the per-view encoder (not in the paper)."""
+    freeze_encoder: bool = False
+    """Keep the per-view encoder fixed (paper: trained end to end)."""
+    stop_bias: float = 0.0
+    """Initial STOP logit offset (paper: 0)."""
+    aux_head: bool = False
+    """A head predicting the shortest path's direction and distance, trained by PPO's
+    ``aux_coef`` from privileged labels (not in the paper; the actor never reads it)."""
+
+    def __post_init__(self):
+        if self.memory not in MEMORY_KINDS:
+            raise ValueError(f"memory: expected one of {MEMORY_KINDS}, got {self.memory!r}")
+        if self.memory != "none" and not self.reachability_checkpoint:
+            raise ValueError("memory needs reachability_checkpoint (a stage-1 checkpoint)")
+        if self.goal_reachability and not self.reachability_checkpoint:
+            raise ValueError("goal_reachability needs reachability_checkpoint (a stage-1 "
+                             "checkpoint)")
+
+    @property
+    def needs_reachability(self) -> bool:
+        return self.memory != "none" or self.goal_reachability
+
+    def memory_config(self) -> MemoryConfig:
+        """The memories' options (act time, update time and evaluation alike)."""
+        return MemoryConfig(threshold=self.threshold,
+                            long_term_capacity=100 if self.memory == "long_term" else 0)
+
+
+class ActResult(NamedTuple):
+    """One act step for a batch of envs (habitat-lab's ``PolicyActionData``, typed)."""
+
+    actions: torch.Tensor
+    """``(N,)`` long."""
+    log_probs: torch.Tensor
+    """``(N,)`` log-probabilities of ``actions``."""
+    values: torch.Tensor
+    """``(N,)`` critic values."""
+    logits: torch.Tensor
+    """``(N, A)``."""
+    state: tuple[torch.Tensor, torch.Tensor]
+    """The LSTM state after this step."""
+    prev_action: torch.Tensor
+    """``(N,)`` the previous action the policy read (``num_actions``: episode start)."""
+    not_done: torch.Tensor
+    """``(N,)`` float, 0 where this step starts an episode (the LSTM was reset)."""
+    memory: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None
+    """(embeddings, valid, kind) the policy attended to."""
+    goal_score: torch.Tensor | None
+    """``(N,)`` R(x_t, goal), when the policy reads it."""
+    features: tuple[torch.Tensor, torch.Tensor] | None
+    """Per-view features of rgb and goal ``(N, V, D)`` when ``caches_features``."""
+    attention: torch.Tensor | None
+    """``(N, S)`` the last attention layer's weights over memory slots."""
+
+
+@dataclass
+class AgentState:
+    """The acting state of one batch of envs (``MemoryAgent.begin``); several batches can
+    act through one agent (e.g. env groups that alternate)."""
+
+    state: tuple[torch.Tensor, torch.Tensor]
+    """LSTM (h, c), each ``(layers, N, hidden)``."""
+    prev_action: torch.Tensor
+    """``(N,)`` the last action (``num_actions`` before an episode's first)."""
+    not_done: torch.Tensor
+    """``(N,)`` float, 0 where the next step starts an episode."""
+    scenes: list[str | None]
+    """Each env's current scene (a change clears its long-term memory)."""
+    memory: NoveltyMemory | None
+    """The episodic (+ long-term) memories, None for the memory-less variants."""
+    goal_caches: GoalCaches
+    """What the frozen networks compute from each env's goal, once per episode."""
+
+
+class MemoryAgent(nn.Module):
+    """The stage-2 agent.
+
+    Args:
+        config: what the agent is (``AgentConfig``).
+        reach: the frozen stage-1 network; None loads it from ``config.reachability_checkpoint``
+            when the config needs one.
+    """
+
+    def __init__(self, config: AgentConfig, reach: ReachabilityNet | None = None):
+        super().__init__()
+        self.config = c = config
+        self.reach = None
+        if c.needs_reachability:
+            reach = reach if reach is not None else load_reachability_net(c.reachability_checkpoint)
+            self.reach = reach.eval().requires_grad_(False)
+        g, norm = None, "group"
+        if c.encoder_checkpoint:
+            g = load_reachability_net(c.encoder_checkpoint).g
+            if g.backbone_name != c.backbone:
+                raise ValueError(f"encoder_checkpoint {c.encoder_checkpoint}: its backbone is "
+                                 f"{g.backbone_name!r}, this policy's {c.backbone!r}")
+            norm = g.norm
+        self.policy = ActorCritic(PolicyConfig(
+            backbone=c.backbone, norm=norm, views=c.views, hidden=c.hidden,
+            memory=c.memory != "none",
+            memory_dim=self.reach.embed_dim if self.reach is not None else 512,
+            stop_bias=c.stop_bias, goal_score=c.goal_reachability,
+            aux_outputs=AUX_OUTPUTS if c.aux_head else 0, freeze_encoder=c.freeze_encoder,
+            head_hidden=c.head_hidden))
+        if g is not None:
+            self.policy.encoder.load_state_dict(g.state_dict())
+        self.augment = PanoramaAugment(enabled=c.augment)
+
+    # ------------------------------------------------------------------ loading
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, map_location="cpu") -> "MemoryAgent":
+        """The agent of a stage-2 (``PPOModule``) checkpoint, in eval mode, without Lightning.
+        The stage-1 network is rebuilt from the checkpoint (its file is not needed)."""
+        try:
+            ckpt = torch.load(path, map_location=map_location, weights_only=True)
+            hp, sd = ckpt["hyper_parameters"], ckpt["state_dict"]
+            model = hp["model"]
+        except (OSError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as e:
+            raise ValueError(f"{path}: expected a stage-2 (PPO) checkpoint with grouped options "
+                             f"(hyper_parameters.model) ({e})") from e
+        known = {f.name for f in fields(AgentConfig)}
+        config = AgentConfig(**{k: v for k, v in dict(model).items() if k in known})
+        weights = {k.removeprefix("agent."): v for k, v in sd.items() if k.startswith("agent.")}
+        reach = None
+        net_args = ckpt.get("memnav", {}).get("reachability_net")
+        if config.needs_reachability and net_args:
+            reach = ReachabilityNet(**net_args)
+        agent = cls(config, reach)
+        agent.load_state_dict(weights)
+        return agent.eval()
+
+    # ------------------------------------------------------------------ acting state
+
+    @property
+    def caches_features(self) -> bool:
+        """A frozen encoder without augmentation: per-view features are computed once at act
+        time (the goal's once per episode) and reused by the update."""
+        return self.policy.config.freeze_encoder and not self.augment.enabled
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.policy.parameters()).device
+
+    def begin(self, num_envs: int) -> "AgentState":
+        """Fresh acting state for ``num_envs`` envs: zero LSTM state, no previous action,
+        empty memories and goal caches. The first ``observe`` starts every episode."""
+        dev, n = self.device, num_envs
+        memory = None
+        if self.config.memory != "none":
+            memory = NoveltyMemory(self.reach, n, self.config.memory_config(), dev)
+        # a goal is fixed for an episode: its policy features and stage-1 embedding are
+        # computed once (valid where nothing augments the goal and the encoder is in eval
+        # mode: acting with ``caches_features``, and evaluation)
+        caches = GoalCaches(GoalCache(self.policy.encode_views),
+                            None if self.reach is None else GoalCache(self.reach.embed))
+        return AgentState(self.policy.initial_state(n, dev),
+                          torch.full((n,), self.policy.config.num_actions, device=dev),
+                          torch.zeros(n, device=dev), [None] * n, memory, caches)
+
+    @torch.no_grad()
+    def observe(self, s: AgentState, rgb: torch.Tensor, episode_start: torch.Tensor,
+                scene_ids: Sequence[str] | None = None) -> dict[str, torch.Tensor] | None:
+        """A new observation per env, uint8 ``(N, V, H, W, 3)``, before ``act``.
+
+        ``episode_start`` (N,) bool: these envs begin an episode with it (the LSTM state and
+        previous action are reset at the next ``act``, the episodic memory now);
+        ``scene_ids``: each env's scene (a change clears its long-term memory). Returns the
+        memory's step output (what was stored, in which slot), None without memory.
+        """
+        start = episode_start.to(self.device, torch.bool)
+        s.not_done = torch.where(start, torch.zeros_like(s.not_done), s.not_done)
+        s.prev_action = torch.where(
+            start, torch.full_like(s.prev_action, self.policy.config.num_actions), s.prev_action)
+        switch = torch.zeros_like(start)
+        if scene_ids is not None:
+            switch = torch.tensor([a != b for a, b in zip(scene_ids, s.scenes)],
+                                  device=self.device)
+            s.scenes = list(scene_ids)
+        if s.memory is None:
+            return None
+        return s.memory.step(rgb.to(self.device), start, switch)
+
+    # ------------------------------------------------------------------ acting
+
+    def _augmented(self, pano: torch.Tensor) -> torch.Tensor:
+        """Float ``(.., V, 3, H, W)`` panoramas, augmented per view when enabled."""
+        lead = pano.shape[:-4]
+        x = PanoramaEncoder.to_float(pano.reshape(-1, *pano.shape[-4:]))
+        return self.augment(x).reshape(*lead, *x.shape[1:])
+
+    def policy_inputs(self, rgb: torch.Tensor, goal: torch.Tensor,
+                      goal_caches: GoalCaches | None = None):
+        """(rgb, goal, features) for the policy: with ``goal_caches`` the per-view features,
+        the goal's from the caches (the panoramas then only give the shapes); else float
+        panoramas, augmented when enabled."""
+        if goal_caches is not None:
+            return rgb, goal, (self.policy.encode_views(rgb), goal_caches.features(goal))
+        return self._augmented(rgb), self._augmented(goal), None
+
+    def goal_score(self, rgb: torch.Tensor, goal: torch.Tensor,
+                   cache: GoalCache | None = None) -> torch.Tensor | None:
+        """R(x_t, goal) of uint8 panoramas from the frozen stage-1 network (un-augmented, so
+        acting and updating see the same value); None unless ``goal_reachability``."""
+        if not self.config.goal_reachability:
+            return None
+        with torch.no_grad():
+            e_goal = self.reach.embed(goal) if cache is None else cache(goal)
+            return torch.sigmoid(self.reach.logits(self.reach.embed(rgb), e_goal))
+
+    def _uses_cached_features(self) -> bool:
+        """Features from the goal caches: in training with ``caches_features``; in eval mode
+        (evaluation: no augmentation, every network in eval mode) always."""
+        return self.caches_features or not self.training
+
+    @torch.no_grad()
+    def act(self, s: AgentState, obs: dict[str, torch.Tensor], greedy: bool = False,
+            generator: torch.Generator | None = None) -> ActResult:
+        """Actions for the current observations (``obs["rgb"]``, ``obs["goal"]``: uint8
+        ``(N, V, H, W, 3)``), sampled (with ``generator``, else torch's global one) or the most
+        likely (``greedy``). Advances the LSTM state; the next step's previous action is this
+        one."""
+        rgb, goal = obs["rgb"].to(self.device), obs["goal"].to(self.device)
+        memory = None if s.memory is None else s.memory.contents()
+        score = self.goal_score(rgb, goal, s.goal_caches.embedding)
+        caches = s.goal_caches if self._uses_cached_features() else None
+        x, g, feats = self.policy_inputs(rgb, goal, caches)
+        prev, not_done = s.prev_action, s.not_done
+        logits, values, state, weights = self.policy(x, g, prev, s.state, not_done, memory,
+                                                     score, features=feats)
+        if greedy:
+            actions = logits.argmax(-1)
+        else:
+            probs = torch.softmax(logits.cpu(), -1)
+            actions = torch.multinomial(probs, 1, generator=generator)[:, 0].to(self.device)
+        log_probs = torch.log_softmax(logits, -1).gather(-1, actions[:, None])[:, 0]
+        s.state, s.prev_action, s.not_done = state, actions, torch.ones_like(not_done)
+        keep = feats if self.caches_features else None  # what the update can reuse
+        return ActResult(actions, log_probs, values, logits, state, prev, not_done, memory,
+                         score, keep, weights)
+
+    @torch.no_grad()
+    def final_values(self, s: AgentState, rows: torch.Tensor, rgb: torch.Tensor,
+                     goal: torch.Tensor) -> torch.Tensor:
+        """V of envs ``rows``' final observations (``rgb``, ``goal``: uint8, one per row), the
+        ones the envs replaced by the next episode's first: read after the ``act`` that led
+        there and before ``observe`` of the new episode (the memories as if the final
+        observation had been observed, ``NoveltyMemory.peek``). Nothing changes."""
+        rgb, goal = rgb.to(self.device), goal.to(self.device)
+        memory = None if s.memory is None else s.memory.peek(rgb, rows)
+        score = self.goal_score(rgb, goal)
+        x, g, feats = self.policy_inputs(rgb, goal)
+        if self.caches_features:
+            feats = (self.policy.encode_views(rgb), self.policy.encode_views(goal))
+        state = tuple(h[:, rows] for h in s.state)
+        _, values, _, _ = self.policy(x, g, s.prev_action[rows], state, s.not_done[rows],
+                                      memory, score, features=feats)
+        return values
+
+    def value(self, s: AgentState, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """V of the current observations (the bootstrap after a rollout's last step), without
+        advancing the state."""
+        with torch.no_grad():
+            rgb, goal = obs["rgb"].to(self.device), obs["goal"].to(self.device)
+            memory = None if s.memory is None else s.memory.contents()
+            score = self.goal_score(rgb, goal, s.goal_caches.embedding)
+            caches = s.goal_caches if self._uses_cached_features() else None
+            x, g, feats = self.policy_inputs(rgb, goal, caches)
+            _, values, _, _ = self.policy(x, g, s.prev_action, s.state, s.not_done, memory,
+                                          score, features=feats)
+            return values
