@@ -142,6 +142,26 @@ def test_memory_positions_are_one_per_stored_slot(stage1):
     assert len(rows[-1]["memory_long_term"]) >= len(rows[0]["memory_long_term"])
 
 
+def test_a_frozen_encoder_checkpoint_loads_without_its_stage1_file(stage1, tmp_path):
+    """The frozen-encoder recipe's policy encoder is stage 1's g (BatchNorm): the stage-2
+    checkpoint rebuilds it with that normalisation without reading the stage-1 file."""
+    m = PPOModule(model=dict(backbone="small", size=32, hidden=32, augment=False,
+                             encoder_checkpoint=stage1, freeze_encoder=True,
+                             reachability_checkpoint=stage1, goal_reachability=True),
+                  ppo=dict(num_envs=1, num_minibatches=1))
+    path = save_checkpoint(m, tmp_path / "frozen.ckpt")
+    Path(stage1).rename(tmp_path / "moved.ckpt")
+    try:
+        agent = MemoryAgent.from_checkpoint(path)
+    finally:
+        (tmp_path / "moved.ckpt").rename(stage1)
+    assert agent.policy.config.norm == "batch" and agent.caches_features
+    pano = torch.randint(0, 256, (2, 4, 32, 32, 3), dtype=torch.uint8)
+    with torch.no_grad():
+        assert torch.allclose(agent.policy.encode_views(pano),
+                              m.agent.eval().policy.encode_views(pano), atol=1e-6)
+
+
 def test_from_checkpoint_names_a_bad_file(tmp_path):
     torch.save({"state_dict": {}}, tmp_path / "x.ckpt")
     with pytest.raises(ValueError, match=r"x\.ckpt: expected a stage-2 \(PPO\) checkpoint"):
@@ -182,7 +202,8 @@ def test_collection_and_evaluation_act_alike(stage1):
 
 class _Scripted(gym.vector.VectorEnv):
     """One env with a fixed script of rewards, terminations and truncations (SAME_STEP
-    autoreset: a final step reports ``final_obs``)."""
+    autoreset: a final step reports ``final_obs``, which differs from the next episode's
+    first observation)."""
 
     def __init__(self, rewards, terminated, truncated, pano=(4, 8, 8, 3)):
         self.num_envs = 1
@@ -190,37 +211,46 @@ class _Scripted(gym.vector.VectorEnv):
         self.pano = pano
         self.t = 0
 
-    def _obs(self):
-        v = (10 * self.t) % 256
-        return {"rgb": np.full((1, *self.pano), v, np.uint8),
-                "goal": np.full((1, *self.pano), 255 - v, np.uint8)}
+    def _obs(self, value: int):
+        return {"rgb": np.full((1, *self.pano), value, np.uint8),
+                "goal": np.full((1, *self.pano), 255 - value, np.uint8)}
 
     def reset(self, seed=None, options=None):
-        return self._obs(), {"scene_id": np.array(["s"])}
+        return self._obs(0), {"scene_id": np.array(["s"])}
 
     def step(self, actions):
         r, term, trunc = self.script[self.t]
         self.t += 1
         info = {"scene_id": np.array(["s"])}
-        if term or trunc:
-            final = {k: v[0] for k, v in self._obs().items()}
+        if term or trunc:  # the episode's last observation, then the next one's first
+            final = {k: v[0] for k, v in self._obs(200 + self.t).items()}
             info.update(final_obs=np.array([final], dtype=object), _final_obs=np.array([True]),
                         final_info={"success": np.array([0.0])})
-        return (self._obs(), np.array([r], np.float32), np.array([term]), np.array([trunc]),
-                info)
+        return (self._obs(10 * self.t), np.array([r], np.float32), np.array([term]),
+                np.array([trunc]), info)
 
 
-def test_truncation_is_bootstrapped_and_termination_is_not():
+def test_truncation_is_bootstrapped_and_termination_is_not(monkeypatch):
     """Rewards 1..5; the time limit cuts step 1, a STOP ends step 3. With V = 0.5 everywhere
     (a constant critic), gamma 0.9, lambda 0.8: r_1 = 2 + 0.9 * 0.5 = 2.45 and, by hand,
     delta = r_t + 0.9 * 0.5 * (1 - d_t) - 0.5 = [0.95, 1.95, 2.95, 3.5, 4.95];
     A_4 = 4.95, A_3 = 3.5, A_2 = 2.95 + 0.72 * 3.5 = 5.47, A_1 = 1.95, A_0 = 0.95 + 0.72 * 1.95
-    = 2.354."""
+    = 2.354. The value bootstrapped is that of the final observation (not of the next
+    episode's first), read with the action just taken as the previous one."""
     agent = MemoryAgent(AgentConfig(backbone="small", size=8, hidden=8, head_hidden=0,
                                     augment=False))
     with torch.no_grad():
         agent.policy.critic.weight.zero_()
         agent.policy.critic.bias.fill_(0.5)
+    seen = []
+    real = MemoryAgent.final_values
+
+    def spy(self, s, rows, rgb, goal):
+        seen.append((rows.tolist(), int(rgb.flatten()[0]), int(goal.flatten()[0]),
+                     s.prev_action[rows].tolist(), s.not_done[rows].tolist()))
+        return real(self, s, rows, rgb, goal)
+
+    monkeypatch.setattr(MemoryAgent, "final_values", spy)
     envs = _Scripted([1, 2, 3, 4, 5], [False, False, False, True, False],
                      [False, True, False, False, False])
     buf = RolloutBuffer(RolloutShape(5, 1, (4, 8, 8, 3), (2, 8)))
@@ -230,9 +260,13 @@ def test_truncation_is_bootstrapped_and_termination_is_not():
     adv, ret = buf.compute_returns_and_advantage(gamma=0.9, lam=0.8)
     assert adv[:, 0].tolist() == pytest.approx([2.354, 1.95, 5.47, 3.5, 4.95])
     assert ret[:, 0].tolist() == pytest.approx([2.854, 2.45, 5.97, 4.0, 5.45])
+    # once, at the truncation (step 1): its final observation (202, goal 53), after the action
+    # of step 1, mid-episode; the termination at step 3 asks for no value
+    assert seen == [([0], 202, 53, [int(buf.actions[1, 0])], [1.0])]
     # the episode after each boundary starts afresh: no previous action, LSTM reset
     assert buf.not_done[:, 0].tolist() == [0, 1, 0, 1, 0]
     assert buf.prev_action[0, 0] == buf.prev_action[2, 0] == agent.policy.config.num_actions
+    assert int(buf.rgb[2, 0].flatten()[0]) == 20  # the next episode's first observation
 
 
 def test_final_value_sees_the_final_observation_in_memory(stage1):
@@ -248,6 +282,9 @@ def test_final_value_sees_the_final_observation_in_memory(stage1):
     final = pano()
     rows = torch.tensor([1])
     v = agent.final_values(s, rows, final[1:], goal[1:])
-    agent.observe(s, final, torch.zeros(2, dtype=torch.bool))
+    before = agent.value(s, {"rgb": final, "goal": goal})  # memories without the final view
+    out = agent.observe(s, final, torch.zeros(2, dtype=torch.bool))
+    assert bool(out["episodic_stored"][1])  # novel: peek had something to add
     real = agent.value(s, {"rgb": final, "goal": goal})
     assert v.shape == (1,) and torch.allclose(v, real[1:], atol=1e-5)
+    assert not torch.allclose(v, before[1:], atol=1e-5)

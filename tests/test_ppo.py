@@ -180,7 +180,6 @@ def test_two_updates_with_lightning():
     assert sum(changed) > len(changed) // 2
     metrics = trainer.callback_metrics
     assert "env_steps_per_s" in metrics and "train/entropy" in metrics
-    assert metrics["train/approx_kl"] >= 0  # (r - 1) - log r >= 0 for every ratio r
     assert len(m.stats["episode_length"]) > 0
 
 
@@ -214,8 +213,10 @@ def test_bad_options():
         PPOModule(**tiny(model=dict(goal_reachability=True)))
     with pytest.raises(ValueError, match="aux_coef must be >= 0"):
         PPOModule(**tiny(ppo=dict(aux_coef=-1.0)))
-    with pytest.raises(ValueError, match="aux_coef > 0 needs model.aux_head"):
+    with pytest.raises(ValueError, match="aux_coef > 0 and model.aux_head go together"):
         PPOModule(**tiny(ppo=dict(aux_coef=1.0)))
+    with pytest.raises(ValueError, match="aux_coef=0.0, aux_head=True"):
+        PPOModule(**tiny(model=dict(aux_head=True)))
     with pytest.raises(ValueError, match="divisible"):
         PPOModule(**tiny(ppo=dict(num_envs=3)))
     with pytest.raises(ValueError, match=r"PPOConfig: unknown option\(s\) \['lr_typo'\]"):

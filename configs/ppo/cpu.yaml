@@ -3,7 +3,9 @@
 #   python -m memnav.lit fit --config configs/ppo/cpu.yaml --config configs/ppo/variants/ep_memory.yaml \
 #     --model.model.reachability_checkpoint STAGE1.ckpt
 # Sized for a 2-core CPU: small CNN, 4 x 64^2, 4 train houses, easy episodes (the paper's
-# scale: configs/ppo/paper.yaml). Every option is spelled out; see memnav/lit/options.py and
+# scale: configs/ppo/paper.yaml). Runs log under runs/ppo_cpu: pass
+# --trainer.logger.init_args.name ppo_ep_memory_cpu (say) to keep variants apart. Every option
+# is spelled out; see memnav/lit/options.py and
 # memnav/models/agent.py for what each does.
 seed_everything: 0
 trainer:

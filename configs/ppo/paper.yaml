@@ -1,6 +1,7 @@
 # Stage 2 at the paper's scale, the "RL baseline" (no memory, no augmentation); the other
 # ablations are one fragment each on top (configs/ppo/variants/). ResNet18, 4 x 128^2, 72
-# train houses, 500M env steps; on GPUs add --config configs/trainer/ddp.yaml:
+# train houses, 500M env steps; on GPUs add --config configs/trainer/ddp.yaml (runs log under
+# runs/ppo: pass --trainer.logger.init_args.name to keep variants apart):
 #   python -m memnav.lit fit --config configs/ppo/paper.yaml --config configs/ppo/variants/lt_memory.yaml \
 #     --config configs/trainer/ddp.yaml --model.model.reachability_checkpoint STAGE1.ckpt
 seed_everything: 0

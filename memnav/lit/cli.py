@@ -49,6 +49,10 @@ class MemnavCLI(LightningCLI):
         init = {k: v for k, v in hparams.items() if k not in ("_class_path", "_instantiator")}
         if not init or class_path is None:
             return
+        if class_path.endswith("PPOModule") and "model" not in init:
+            raise SystemExit(f"{ckpt_path}: a stage-2 checkpoint written before PPOModule's "
+                             "options were grouped (model/ppo/task/workers/evaluation, issue "
+                             "14); it cannot be resumed or tested by this version")
         keep = (model.get("init_args") or {}).get("evaluation") if model is not None else None
         if keep is not None:
             init["evaluation"] = keep

@@ -1,7 +1,8 @@
 # Stage 2 of the embedded main job (`python -m memnav.lit fit` with no arguments): the
 # episodic-memory variant at CPU scale for a fixed time, on the stage-1 checkpoint just
-# trained. The same as configs/ppo/cpu.yaml + configs/ppo/variants/ep_memory.yaml with a
-# 5-minute limit (embedded here: configs/ is not installed with the package).
+# trained: the training options of configs/ppo/cpu.yaml + configs/ppo/variants/ep_memory.yaml,
+# stopped after 5 minutes; the options not set here keep their defaults (memnav/lit/options.py,
+# memnav/models/agent.py). Embedded here: configs/ is not installed with the package.
 seed_everything: 0
 trainer:
   accelerator: cpu
@@ -35,3 +36,6 @@ model:
       episodes_per_scene: 100
       difficulties: [easy]
       max_steps: 500
+checkpoint:
+  every_n_train_steps: 200
+  save_last: true

@@ -67,8 +67,10 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         self.task = coerce(TaskConfig, task)
         self.workers = coerce(WorkerConfig, workers)
         self.evaluation = coerce(EvalConfig, evaluation)
-        if self.ppo.aux_coef > 0 and not self.agent_config.aux_head:
-            raise ValueError("ppo.aux_coef > 0 needs model.aux_head (the head it trains)")
+        if (self.ppo.aux_coef > 0) != self.agent_config.aux_head:
+            raise ValueError("ppo.aux_coef > 0 and model.aux_head go together (the loss and the "
+                             f"head it trains): got aux_coef={self.ppo.aux_coef}, "
+                             f"aux_head={self.agent_config.aux_head}")
         # plain dicts: checkpoints load with torch.load(weights_only=True)
         self.save_hyperparameters({"model": asdict(self.agent_config), "ppo": asdict(self.ppo),
                                    "task": asdict(self.task), "workers": asdict(self.workers),
@@ -209,6 +211,8 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
 
     def training_step(self, batch, batch_idx):
         p = self.ppo
+        if self._envs is None:
+            self._start_envs()  # not timed: worker start-up and scene loading
         t0 = time.perf_counter()
         ro = self.collect()
         t_collect = time.perf_counter() - t0
@@ -243,6 +247,7 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         checkpoint["memnav"] = {
             "env_steps": self.env_steps, "stats": {k: list(q) for k, q in self.stats.items()},
             "reachability_net": None if reach is None else dict(reach.args),
+            "encoder_norm": self.policy.config.norm,
             # plain types only: checkpoints must load with torch.load(weights_only=True)
             "rng": {"torch": torch.get_rng_state(), "numpy": _np_state_to_list(),
                     "python": random.getstate()}}

@@ -137,7 +137,6 @@ class Collector:
         self.aux_target = self._aux_target(info)
         self.stats = {k: deque(maxlen=100) for k in (*EPISODE_METRICS, "episode_length")}
         self.episode_length = np.zeros(n, int)
-        self.env_steps = 0
         self.sim_seconds = 0.0
         """Time spent waiting for the envs in the last ``collect``."""
 
@@ -177,7 +176,6 @@ class Collector:
             self.agent.observe(s, self.obs["rgb"], torch.as_tensor(done),
                                list(info["scene_id"]))
         buf.last_value.copy_(self.agent.value(s, self.obs))
-        self.env_steps += buf.shape.steps * self.num_envs
         return buf
 
     def _bootstrap_truncated(self, reward: torch.Tensor, term, trunc, info: dict) -> None:

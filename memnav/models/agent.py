@@ -139,17 +139,21 @@ class MemoryAgent(nn.Module):
         config: what the agent is (``AgentConfig``).
         reach: the frozen stage-1 network; None loads it from ``config.reachability_checkpoint``
             when the config needs one.
+        encoder_norm: the per-view encoder's normalisation; None reads it from
+            ``config.encoder_checkpoint`` (given: that file is not read, e.g. when a stage-2
+            checkpoint brings the weights).
     """
 
-    def __init__(self, config: AgentConfig, reach: ReachabilityNet | None = None):
+    def __init__(self, config: AgentConfig, reach: ReachabilityNet | None = None,
+                 encoder_norm: str | None = None):
         super().__init__()
         self.config = c = config
         self.reach = None
         if c.needs_reachability:
             reach = reach if reach is not None else load_reachability_net(c.reachability_checkpoint)
             self.reach = reach.eval().requires_grad_(False)
-        g, norm = None, "group"
-        if c.encoder_checkpoint:
+        g, norm = None, encoder_norm or "group"
+        if c.encoder_checkpoint and encoder_norm is None:
             g = load_reachability_net(c.encoder_checkpoint).g
             if g.backbone_name != c.backbone:
                 raise ValueError(f"encoder_checkpoint {c.encoder_checkpoint}: its backbone is "
@@ -170,25 +174,33 @@ class MemoryAgent(nn.Module):
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, map_location="cpu") -> "MemoryAgent":
-        """The agent of a stage-2 (``PPOModule``) checkpoint, in eval mode, without Lightning.
-        The stage-1 network is rebuilt from the checkpoint (its file is not needed)."""
+        """The agent of a stage-2 (``PPOModule``) checkpoint, in eval mode on ``map_location``,
+        without Lightning. The stage-1 network and the policy's encoder are rebuilt from the
+        checkpoint (the stage-1 files it was trained from are not read)."""
         try:
             ckpt = torch.load(path, map_location=map_location, weights_only=True)
             hp, sd = ckpt["hyper_parameters"], ckpt["state_dict"]
             model = hp["model"]
         except (OSError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as e:
             raise ValueError(f"{path}: expected a stage-2 (PPO) checkpoint with grouped options "
-                             f"(hyper_parameters.model) ({e})") from e
+                             f"(hyper_parameters.model; checkpoints written before the options "
+                             f"were grouped, issue 14, are not read) ({e})") from e
         known = {f.name for f in fields(AgentConfig)}
         config = AgentConfig(**{k: v for k, v in dict(model).items() if k in known})
         weights = {k.removeprefix("agent."): v for k, v in sd.items() if k.startswith("agent.")}
         reach = None
-        net_args = ckpt.get("memnav", {}).get("reachability_net")
-        if config.needs_reachability and net_args:
-            reach = ReachabilityNet(**net_args)
-        agent = cls(config, reach)
+        extra = ckpt.get("memnav", {})
+        if config.needs_reachability and extra.get("reachability_net"):
+            reach = ReachabilityNet(**extra["reachability_net"])
+        agent = cls(config, reach, encoder_norm=extra.get("encoder_norm"))
         agent.load_state_dict(weights)
-        return agent.eval()
+        return agent.to(map_location).eval()
+
+    def train(self, mode: bool = True) -> "MemoryAgent":
+        super().train(mode)
+        if self.reach is not None:
+            self.reach.eval()  # frozen: its BatchNorm keeps the stage-1 statistics
+        return self
 
     # ------------------------------------------------------------------ acting state
 
@@ -309,9 +321,11 @@ class MemoryAgent(nn.Module):
         rgb, goal = rgb.to(self.device), goal.to(self.device)
         memory = None if s.memory is None else s.memory.peek(rgb, rows)
         score = self.goal_score(rgb, goal)
-        x, g, feats = self.policy_inputs(rgb, goal)
-        if self.caches_features:
+        x, g, feats = rgb, goal, None
+        if self._uses_cached_features():  # as ``act``: features, the goal's encoded here
             feats = (self.policy.encode_views(rgb), self.policy.encode_views(goal))
+        else:
+            x, g = self._augmented(rgb), self._augmented(goal)
         state = tuple(h[:, rows] for h in s.state)
         _, values, _, _ = self.policy(x, g, s.prev_action[rows], state, s.not_done[rows],
                                       memory, score, features=feats)
