@@ -90,7 +90,7 @@ def run(args) -> dict:
     scene = Scene.load(scene_id)
     rng = np.random.default_rng(0)
     poses = island_poses(scene.grid, rng)
-    renderer = PanoramaRenderer(scene.model, cam, scene.data)
+    renderer = PanoramaRenderer(scene.model, cam, scene.data, scene.spec)
     renderer.render(*poses[0])
     env_rates, render_rates = [], []
     for _ in range(args.rounds):

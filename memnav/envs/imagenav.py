@@ -172,10 +172,10 @@ class ImageNavEnv(gym.Env):
             except (ValueError, OSError) as e:
                 raise ValueError(f"scene {scene_id!r}: {e}") from e
             if self._renderer is not None:
-                self._renderer.set_model(self._scene.model, self._scene.data)
+                self._renderer.set_model(self._scene.model, self._scene.data, self._scene.spec)
         if self._renderer is None and self.config.render_observations:
             self._renderer = PanoramaRenderer(self._scene.model, self.config.camera,
-                                              self._scene.data)
+                                              self._scene.data, self._scene.spec)
         return self._scene
 
     # ------------------------------------------------------------------ gym API

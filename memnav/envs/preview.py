@@ -118,7 +118,7 @@ def write_scene_preview(scene_id: str, out: Path, n_panoramas: int = 4, seed: in
     scene = Scene.load(scene_id)
     cells = np.argwhere(scene.grid.island)
     rng = np.random.default_rng(seed)
-    with PanoramaRenderer(scene.model, camera, scene.data) as renderer:
+    with PanoramaRenderer(scene.model, camera, scene.data, scene.spec) as renderer:
         # no HouseSpec, so no separate ceiling group: cut the view above door height
         overhead = renderer.render_overhead(pixels_per_metre=48, cut_z=scene.floor_z + CUT_HEIGHT)
         shade_obstacles(overhead, renderer.bounds(), scene.grid)

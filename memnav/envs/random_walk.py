@@ -62,9 +62,9 @@ def collect(scene_id: str, walk: WalkConfig, camera: CameraConfig, cache: Path,
     scene = Scene.load(scene_id, motion=MotionConfig(walk.forward_step, walk.turn_angle))
     own = renderer is None
     if own:
-        renderer = PanoramaRenderer(scene.model, camera, scene.data)
+        renderer = PanoramaRenderer(scene.model, camera, scene.data, scene.spec)
     else:
-        renderer.set_model(scene.model, scene.data)
+        renderer.set_model(scene.model, scene.data, scene.spec)
     seed = [walk.seed, int(hashlib.sha1(scene_id.encode()).hexdigest()[:8], 16)]
     rng = np.random.default_rng(seed)
     cells = np.argwhere(scene.grid.island)

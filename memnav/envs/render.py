@@ -5,10 +5,18 @@ they tile the circle: view ``i`` looks at ``yaw - i * 360/v`` (left to right in 
 All views are drawn into viewports of one offscreen buffer and read back with a single
 ``mjr_readPixels``; the headlight is moved with each view. The house is static, so the
 MuJoCo scene is updated once per model; only cameras and the nearest lights change.
+
+Culling (``CameraConfig.cull``): each view draws only the geoms whose bounding sphere meets
+its frustum, and — given the house's ``HouseSpec`` (procedural houses, HouseSpec files) — that
+belong to a room visible from the camera's room (``memnav.envs.visibility``) or are seen from
+everywhere (ceiling, exterior). The scene is filled once per house; a view writes the kept
+geoms' records from a pristine copy into it (``_GeomTable``), so a large house costs about
+what one view of it shows, and what is drawn does not change.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 from dataclasses import dataclass
@@ -18,7 +26,11 @@ import numpy as np
 
 from memnav.envs import gl
 from memnav.envs.builder import GROUP_CEILING, make_data
+from memnav.envs.house import HouseSpec
+from memnav.envs.visibility import geom_rooms, visible_rooms
 
+_DOOR_MARGIN = 0.5
+"""A camera this close (metres) to a door also sees what that door's rooms see."""
 _LIGHT_FIELDS = ("ambient", "attenuation", "bulbradius", "castshadow", "cutoff", "diffuse",
                  "dir", "exponent", "headlight", "id", "intensity", "pos", "range", "softness",
                  "specular", "texid", "type")
@@ -45,6 +57,9 @@ class CameraConfig:
     zfar: float = 60.0
     msaa: int = 0
     """Multisampling of the offscreen buffer (MuJoCo's offsamples); 0 is fastest on CPU."""
+    cull: bool = True
+    """Draw only the rooms visible from the camera's room (houses given with their
+    ``HouseSpec``); the pixels of what is visible do not change."""
 
     def __post_init__(self):
         for name in ("views", "height", "width", "max_lights"):
@@ -61,6 +76,44 @@ class CameraConfig:
         return 2 * math.pi / self.views
 
 
+class _GeomTable:
+    """The raw records of an ``MjvScene``'s geoms as a numpy ``(maxgeom, stride)`` byte array,
+    so that a subset of a pristine copy is written back in one assignment (per-field copies
+    through the bindings cost ~25 us a geom). ``mjvGeom`` holds no pointers. The record start
+    is found from two marker values written into geom 1's ``dataid`` and ``objid`` (the 2nd and
+    4th ints of the struct); ``None`` from ``locate`` where that fails (then nothing is culled)."""
+
+    def __init__(self, scene: mujoco.MjvScene, base: int, stride: int):
+        self.scene = scene  # keeps the memory alive
+        buf = (ctypes.c_uint8 * (stride * scene.maxgeom)).from_address(base)
+        self.rows = np.ctypeslib.as_array(buf).reshape(scene.maxgeom, stride)
+
+    @classmethod
+    def locate(cls, scene: mujoco.MjvScene) -> "_GeomTable | None":
+        if scene.maxgeom < 2:
+            return None
+        g = scene.geoms
+        addr = lambda a: a.__array_interface__["data"][0]  # noqa: E731
+        stride = addr(g[1].size) - addr(g[0].size)
+        if stride <= 0:
+            return None
+        saved = (g[1].dataid, g[1].objid)
+        g[1].dataid, g[1].objid = 0x5EEDC0DE, 0x0BADF00D
+        try:
+            start = addr(g[1].size) - stride  # inside geom 0's record: readable
+            window = np.ctypeslib.as_array((ctypes.c_uint8 * (2 * stride)).from_address(start))
+            ints = window[: len(window) // 4 * 4]
+            hits = [o for o in range(0, len(window) - 16, 4)
+                    if ints[o:o + 4].view(np.int32)[0] == 0x5EEDC0DE
+                    and ints[o + 8:o + 12].view(np.int32)[0] == 0x0BADF00D]
+        finally:
+            g[1].dataid, g[1].objid = saved
+        if len(hits) != 1:
+            return None
+        base = start + hits[0] - 4 - stride  # geom 1's record starts 4 bytes before dataid
+        return cls(scene, base, stride)
+
+
 class PanoramaRenderer:
     """Renders uint8 ``(views, H, W, 3)`` panoramas of a MuJoCo model.
 
@@ -71,7 +124,7 @@ class PanoramaRenderer:
     """
 
     def __init__(self, model: mujoco.MjModel, config: CameraConfig | None = None,
-                 data: mujoco.MjData | None = None):
+                 data: mujoco.MjData | None = None, spec: HouseSpec | None = None):
         self.config = config or CameraConfig()
         self._ctx = None
         self._pid: int | None = None
@@ -82,13 +135,17 @@ class PanoramaRenderer:
         self._buffer = np.empty((c.height, c.views * c.width, 3), np.uint8)
         self._rects = [mujoco.MjrRect(i * c.width, 0, c.width, c.height) for i in range(c.views)]
         self._full = mujoco.MjrRect(0, 0, c.views * c.width, c.height)
-        self._set_model(model, data)
+        self._set_model(model, data, spec)
 
     # ------------------------------------------------------------------ lifecycle
 
-    def _set_model(self, model: mujoco.MjModel, data: mujoco.MjData | None) -> None:
+    def _set_model(self, model: mujoco.MjModel, data: mujoco.MjData | None,
+                   spec: HouseSpec | None = None) -> None:
         c = self.config
         self.model = model
+        self.spec = spec if c.cull else None
+        self._visible = visible_rooms(spec) if self.spec is not None else None
+        self._geom_room = geom_rooms(model, spec) if self.spec is not None else None
         self.data = data if data is not None else make_data(model)
         g = model.vis.global_
         g.offwidth = max(g.offwidth, c.views * c.width)
@@ -98,10 +155,12 @@ class PanoramaRenderer:
         self.option = mujoco.MjvOption()
         self._scene_ready = False
 
-    def set_model(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
-        """Switches to another house, keeping the GL context."""
+    def set_model(self, model: mujoco.MjModel, data: mujoco.MjData | None = None,
+                  spec: HouseSpec | None = None) -> None:
+        """Switches to another house (``spec``: its HouseSpec, for culling by room), keeping
+        the GL context."""
         self._free_mjr()
-        self._set_model(model, data)
+        self._set_model(model, data, spec)
 
     def _ensure_context(self) -> None:
         if self._ctx is not None and self._pid != os.getpid():
@@ -171,6 +230,76 @@ class PanoramaRenderer:
         self._light_pos = np.array([l["pos"][:2] for l in self._house_lights]).reshape(-1, 2)
         self._light_set: tuple[int, ...] | None = None
         self._scene_ready = option is None
+        self._table = None
+        if self._scene_ready and self.config.cull:
+            self._prepare_culling()
+
+    def _prepare_culling(self) -> None:
+        """The full scene's geom records and what culling tests: bounding spheres and rooms."""
+        scene, n = self.scene, self.scene.ngeom
+        self._table = _GeomTable.locate(scene)
+        if self._table is None:
+            gl.log.warning("cannot address MuJoCo's scene geoms: rendering without culling")
+            return
+        self._pristine = self._table.rows[:n].copy()
+        geoms = [scene.geoms[k] for k in range(n)]
+        self._centre = np.array([g.pos for g in geoms]).reshape(n, 3)
+        radius = np.array([g.modelrbound for g in geoms], float)
+        is_geom = np.array([g.objtype == mujoco.mjtObj.mjOBJ_GEOM for g in geoms])
+        # no finite bound (infinite planes) or not a model geom: always drawn
+        self._always = ~is_geom | ~(radius > 0) | ~np.isfinite(radius)
+        self._radius = np.where(self._always, 0.0, radius)
+        self._room = np.full(n, -1)
+        if self._geom_room is not None:
+            ids = np.array([g.objid for g in geoms])
+            self._room[is_geom] = self._geom_room[ids[is_geom]]
+
+    def _rooms_at(self, x: float, y: float) -> set[int] | None:
+        """The rooms visible from (x, y): those of its room and, within ``_DOOR_MARGIN`` of a
+        door, of that door's rooms; None outside every room or without a HouseSpec."""
+        spec = self.spec
+        if spec is None:
+            return None
+        here = [i for i, r in enumerate(spec.rooms) if r.x0 <= x <= r.x1 and r.y0 <= y <= r.y1]
+        if not here:
+            return None
+        near = [k for d in spec.doors if math.hypot(d.x - x, d.y - y) < d.width / 2 + _DOOR_MARGIN
+                for k in (d.a, d.b)]
+        return set().union(*(self._visible[r] for r in here + near))
+
+    def _in_frustum(self, pos: np.ndarray, yaw: float) -> np.ndarray:
+        """Geoms whose bounding sphere meets the view's frustum (a conservative test)."""
+        c = self.config
+        d = self._centre - pos
+        fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        right = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
+        xc, yc, zc = d @ right, d[:, 2], d @ fwd
+        a = c.hfov / 2
+        b = math.atan(math.tan(a) * c.height / c.width)
+        r = self._radius
+        inside = ((xc * math.cos(a) - zc * math.sin(a) <= r)
+                  & (-xc * math.cos(a) - zc * math.sin(a) <= r)
+                  & (yc * math.cos(b) - zc * math.sin(b) <= r)
+                  & (-yc * math.cos(b) - zc * math.sin(b) <= r)
+                  & (zc >= c.znear - r) & (zc <= c.zfar + r))
+        return inside | self._always
+
+    def _cull(self, keep_rooms: set[int] | None, pos: np.ndarray, yaw: float) -> None:
+        """Writes the view's geoms into the scene (all of them without culling)."""
+        if self._table is None:
+            return
+        keep = self._in_frustum(pos, yaw)
+        if keep_rooms is not None:
+            keep &= np.isin(self._room, list(keep_rooms)) | (self._room < 0)
+        rows = self._pristine[keep]
+        self._table.rows[:len(rows)] = rows
+        self.scene.ngeom = len(rows)
+
+    def _uncull(self) -> None:
+        """Restores the full scene (overhead views, and before a new scene update)."""
+        if self._table is not None:
+            self._table.rows[:len(self._pristine)] = self._pristine
+            self.scene.ngeom = len(self._pristine)
 
     def _cull_lights(self, x: float, y: float) -> None:
         """Keeps the ``max_lights - headlight`` house lights nearest to (x, y)."""
@@ -209,12 +338,12 @@ class PanoramaRenderer:
             head.pos[:] = pos
             head.dir[:] = fwd
 
-    def _prepare(self, x: float, y: float) -> np.ndarray:
+    def _prepare(self, x: float, y: float) -> tuple[np.ndarray, set[int] | None]:
         self._ensure_context()
         if not self._scene_ready:
             self._update_scene()
         self._cull_lights(x, y)
-        return np.array([x, y, self.config.camera_height], np.float64)
+        return np.array([x, y, self.config.camera_height], np.float64), self._rooms_at(x, y)
 
     def view_yaws(self, yaw: float) -> np.ndarray:
         """Yaw of each view for agent heading ``yaw`` (view 0 looks straight ahead)."""
@@ -224,21 +353,23 @@ class PanoramaRenderer:
 
     def render(self, x: float, y: float, yaw: float, out: np.ndarray | None = None) -> np.ndarray:
         """The panorama at (x, y) facing ``yaw`` (radians): uint8 ``(v, H, W, 3)``."""
-        pos = self._prepare(x, y)
+        pos, rooms = self._prepare(x, y)
         for rect, view_yaw in zip(self._rects, self.view_yaws(yaw)):
             self._set_view(pos, float(view_yaw))
+            self._cull(rooms, pos, float(view_yaw))
             mujoco.mjr_render(rect, self.scene, self._con)
         mujoco.mjr_readPixels(self._buffer, None, self._full, self._con)
         return self._unpack(self._buffer, out)
 
     def render_per_view(self, x: float, y: float, yaw: float) -> np.ndarray:
         """Reference path: each view rendered and read on its own (slower, for tests)."""
-        pos = self._prepare(x, y)
+        pos, rooms = self._prepare(x, y)
         c = self.config
         views = np.empty((c.views, c.height, c.width, 3), np.uint8)
         one = mujoco.MjrRect(0, 0, c.width, c.height)
         for i, view_yaw in enumerate(self.view_yaws(yaw)):
             self._set_view(pos, float(view_yaw))
+            self._cull(rooms, pos, float(view_yaw))
             mujoco.mjr_render(one, self.scene, self._con)
             mujoco.mjr_readPixels(views[i], None, one, self._con)
             views[i] = views[i][::-1]
@@ -268,6 +399,7 @@ class PanoramaRenderer:
                                    max(h_px, self.model.vis.global_.offheight), self._con)
         option = mujoco.MjvOption()
         option.geomgroup[GROUP_CEILING] = int(show_ceiling)
+        self._uncull()
         self._update_scene(option)
         self.scene.nlight = self._head  # overhead: headlight only, even illumination
         top = float(self.model.stat.center[2] + 2 * self.model.stat.extent)

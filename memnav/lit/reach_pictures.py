@@ -57,7 +57,7 @@ def reachability_pictures(net: ReachabilityNet, scene_id: str, camera: CameraCon
     device = next(net.parameters()).device
     was_training = net.training
     net.eval()
-    with PanoramaRenderer(scene.model, camera, scene.data) as renderer:
+    with PanoramaRenderer(scene.model, camera, scene.data, scene.spec) as renderer:
         emb = embed_points(net, renderer, poses, device)
     scores, labels, dists = [], [], []
     for r in range(min(references, len(poses))):

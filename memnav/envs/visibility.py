@@ -1,0 +1,111 @@
+"""Which rooms of a house a camera can see from each room: the renderer draws only those.
+
+A house's rooms are axis-aligned rectangles whose walls block sight except at doors, so room
+``s`` can be seen from room ``r`` only along a line through one of ``r``'s doors. On a floor
+raster (rooms' interiors and door openings free, walls blocked), rays from a grid of points in
+``r`` through samples along each of its door openings are marched on from the door until they
+hit a wall; every room they cross is visible. Door openings count as open to any height (lintels
+ignored), and a door's two rooms always see each other: the sets err on the side of drawing.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from memnav.envs.house import HouseSpec
+
+
+def _raster(spec: HouseSpec, cell: float) -> tuple[np.ndarray, float]:
+    """Labels per cell: room index inside a room's interior, -1 in door openings, -2 walls."""
+    t = spec.wall_thickness / 2
+    w, d = spec.footprint
+    pad = spec.wall_thickness
+    nx, ny = int(math.ceil((w + 2 * pad) / cell)), int(math.ceil((d + 2 * pad) / cell))
+    labels = np.full((nx, ny), -2, np.int16)
+    to = lambda v: int(round((v + pad) / cell))  # noqa: E731
+    for i, r in enumerate(spec.rooms):
+        labels[to(r.x0 + t):to(r.x1 - t), to(r.y0 + t):to(r.y1 - t)] = i
+    for door in spec.doors:
+        if door.axis == "x":  # a wall of constant y
+            xs, ys = (door.x - door.width / 2, door.x + door.width / 2), (door.y - t, door.y + t)
+        else:
+            xs, ys = (door.x - t, door.x + t), (door.y - door.width / 2, door.y + door.width / 2)
+        labels[to(xs[0]):to(xs[1]), to(ys[0]) - 1:to(ys[1]) + 1] = -1
+    return labels, pad
+
+
+def visible_rooms(spec: HouseSpec, cell: float = 0.05, spacing: float = 0.5,
+                  door_spacing: float = 0.15) -> list[frozenset[int]]:
+    """For each room, the rooms visible from anywhere inside it (itself included).
+
+    Args:
+        spec: the house.
+        cell: raster resolution, metres.
+        spacing: grid of camera positions sampled in each room, metres.
+        door_spacing: samples along each door opening, metres.
+    """
+    labels, pad = _raster(spec, cell)
+    t = spec.wall_thickness / 2
+    reach = math.hypot(*spec.footprint) + 1.0
+    steps = np.arange(0.0, reach, cell)
+    out = []
+    for i, r in enumerate(spec.rooms):
+        seen = {i}
+        xs = np.arange(r.x0 + t + 0.05, r.x1 - t - 0.05 + 1e-9, spacing)
+        ys = np.arange(r.y0 + t + 0.05, r.y1 - t - 0.05 + 1e-9, spacing)
+        points = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+        targets = []
+        for door in spec.doors:
+            if i not in (door.a, door.b):
+                continue
+            seen |= {door.a, door.b}
+            u = np.linspace(-door.width / 2, door.width / 2,
+                            max(2, int(math.ceil(door.width / door_spacing)) + 1))
+            along = np.stack([door.x + u, np.full_like(u, door.y)], -1) if door.axis == "x" \
+                else np.stack([np.full_like(u, door.x), door.y + u], -1)
+            targets.append(along)
+        if targets and len(points):
+            # a room is convex, so a sight line from p in it to a door sample a runs inside it:
+            # march from a on, one ray per (door sample, direction to 0.5 degree)
+            tgt = np.concatenate(targets)
+            vec = tgt[None, :, :] - points[:, None, :]
+            angle = np.round(np.degrees(np.arctan2(vec[..., 1], vec[..., 0])) * 2).astype(int)
+            pairs = np.unique(np.stack([np.broadcast_to(np.arange(len(tgt)), angle.shape),
+                                        angle], -1).reshape(-1, 2), axis=0)
+            origin = tgt[pairs[:, 0]]
+            theta = np.radians(pairs[:, 1] / 2.0)
+            direction = np.stack([np.cos(theta), np.sin(theta)], -1)
+            for chunk in np.array_split(np.arange(len(origin)), max(1, len(origin) // 2000)):
+                pts = origin[chunk, None, :] + direction[chunk, None, :] * steps[None, :, None]
+                ij = np.floor((pts + pad) / cell).astype(np.int32)
+                inside = ((ij[..., 0] >= 0) & (ij[..., 0] < labels.shape[0])
+                          & (ij[..., 1] >= 0) & (ij[..., 1] < labels.shape[1]))
+                lab = np.where(inside, labels[np.clip(ij[..., 0], 0, labels.shape[0] - 1),
+                                              np.clip(ij[..., 1], 0, labels.shape[1] - 1)], -2)
+                blocked = lab == -2
+                first = np.where(blocked.any(1), blocked.argmax(1), lab.shape[1])
+                alive = np.arange(lab.shape[1])[None, :] < first[:, None]
+                seen |= set(np.unique(lab[alive & (lab >= 0)]).tolist())
+        out.append(frozenset(seen))
+    return out
+
+
+def geom_rooms(model: mujoco.MjModel, spec: HouseSpec) -> np.ndarray:
+    """The room each geom of a built house belongs to (``memnav.envs.builder``'s names:
+    ``floor_<i>``, ``wall_<i>``, ``furniture_<j>...`` of ``spec.furniture[j].room``); -1 for
+    geoms seen from everywhere (ceiling, exterior) and any other geom."""
+    rooms = np.full(model.ngeom, -1, np.int32)
+    for g in range(model.ngeom):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
+        kind, _, rest = name.partition("_")
+        index = rest.split("_")[0]
+        if not index.isdigit():
+            continue
+        if kind in ("floor", "wall"):
+            rooms[g] = int(index)
+        elif kind == "furniture" and int(index) < len(spec.furniture):
+            rooms[g] = spec.furniture[int(index)].room
+    return rooms
