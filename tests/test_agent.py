@@ -97,9 +97,16 @@ def evaluate(agent: MemoryAgent, episodes: int = 6, greedy: bool = True, seed: i
     return rows
 
 
-def test_a_fixed_checkpoint_evaluates_as_before_the_restructure(stage1, tmp_path):
+def test_a_fixed_checkpoint_evaluates_as_before_the_restructure(stage1, tmp_path, monkeypatch):
     """The same network, loaded from a stage-2 checkpoint without Lightning (and without its
-    stage-1 file), gives the per-episode results the code before issue 14 wrote."""
+    stage-1 file), gives the per-episode results the code before issue 14 wrote. The houses
+    are built as they were then (no furniture batching, which changes pixels)."""
+    import memnav.envs.scene_ids as scene_ids
+    from memnav.envs.builder import VisualConfig, build_model
+
+    monkeypatch.setattr(scene_ids, "build_model",
+                        lambda spec, visual=None: build_model(spec, VisualConfig(
+                            batch_furniture=False)))
     path = save_checkpoint(fixed_module(stage1), tmp_path / "stage2.ckpt")
     Path(stage1).rename(tmp_path / "moved.ckpt")  # the stage-2 checkpoint is self-contained
     try:

@@ -29,7 +29,8 @@ def test_materials_are_shared(house3, model3):
     for r in house3.rooms:
         flat |= {r.floor_material, r.wall_material}
     cube = {m for f in house3.furniture for m in f.materials}
-    assert model3.nmat == len(flat) + len(cube) == model3.ntex
+    # batched furniture boxes tile their materials per metre: a flat copy of each too
+    assert model3.nmat == len(flat | cube) + len(cube) == model3.ntex
 
 
 def _ray(model, data, start, direction):
@@ -70,3 +71,49 @@ def test_furniture_bodies_sit_on_the_floor(house3, model3):
         if name.startswith("furniture"):
             # lowest point of the geom's bounding box is at or above the floor
             assert data.geom_xpos[i, 2] - model3.geom_aabb[i, 5] >= -1e-3, name
+        elif name.startswith("batch"):  # a mesh: its lowest vertex
+            mesh = model3.geom_dataid[i]
+            adr, num = model3.mesh_vertadr[mesh], model3.mesh_vertnum[mesh]
+            world = data.geom_xpos[i] + model3.mesh_vert[adr:adr + num] @ \
+                data.geom_xmat[i].reshape(3, 3).T
+            assert world[:, 2].min() >= -1e-3, name
+
+
+@pytest.mark.parametrize("seed", [3, 5])
+def test_static_batching_keeps_the_geometry_in_fewer_geoms(seed):
+    """A room's furniture boxes of one look become one mesh: far fewer geoms, the same shapes
+    (the navigation raster is identical, and rays through the house hit at the same
+    distances)."""
+    from memnav.envs.builder import VisualConfig
+    from memnav.envs.navgrid import NavGrid
+
+    spec = generate_house(seed)
+    plain, batched = (build_model(spec, VisualConfig(batch_furniture=b)) for b in (False, True))
+    from memnav.envs import furniture as F
+
+    counts = geom_counts(batched)
+    boxes = [(item.room, p.rgba or item.materials[min(p.mat, len(item.materials) - 1)])
+             for item in spec.furniture if item.kind != "mesh"
+             for p in F.parts(item.kind, item.size) if p.type == "box"]
+    assert counts["batch"] == len(set(boxes)) < len(boxes)  # one mesh per (room, look)
+    assert counts.get("furniture", 0) == geom_counts(plain)["furniture"] - len(boxes)
+    names = [mujoco.mj_id2name(batched, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(batched.ngeom)]
+    assert all(int(n.split("_")[1]) < len(spec.rooms) for n in names if n.startswith("batch"))
+    grids = [NavGrid.from_model(m, make_data(m)) for m in (plain, batched)]
+    # the navigable island is the same; a mesh's raster differs from a box's only at cell edges
+    # of furniture (a few cells, none reachable)
+    assert np.array_equal(grids[0].island, grids[1].island)
+    assert (grids[0].free != grids[1].free).mean() < 0.01
+    rng = np.random.default_rng(seed)
+    w, d = spec.footprint
+    hits = 0
+    for _ in range(300):
+        start = np.array([rng.uniform(0.2, w - 0.2), rng.uniform(0.2, d - 0.2),
+                          rng.uniform(0.05, 2.0)])
+        a = rng.uniform(0, 2 * np.pi)
+        direction = np.array([np.cos(a), np.sin(a), rng.uniform(-0.5, 0.5)])
+        d0 = _ray(plain, make_data(plain), start, direction)[0]
+        d1 = _ray(batched, make_data(batched), start, direction)[0]
+        assert d0 == pytest.approx(d1, abs=1e-4)  # mesh vertices are float32
+        hits += d0 > 0
+    assert hits > 200

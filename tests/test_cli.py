@@ -92,6 +92,9 @@ def test_render_benchmark_writes_its_json(tmp_path):
     assert np.isclose(r["ratio"], r["panoramas_per_s"] / r["floor_panoramas_per_s"])
     assert r["panoramas_per_s"] > 0 and r["workers"]["1"] > 0
     assert "ratio" in stdout
+    assert r["large_house_rooms"] == 9 and r["house_rooms"] == 3
+    assert np.isclose(r["large_house_ratio"],
+                      r["large_house_panoramas_per_s"] / r["panoramas_per_s"])
 
 
 def test_scan_benchmark_writes_its_json(tmp_path):

@@ -57,7 +57,7 @@ def test_geoms_belong_to_their_rooms():
     rooms = geom_rooms(scene.model, scene.spec)
     names = [scene.model.geom(g).name for g in range(scene.model.ngeom)]
     for g, name in enumerate(names):
-        if name.startswith(("floor_", "wall_")):
+        if name.startswith(("floor_", "wall_", "batch_")):
             assert rooms[g] == int(name.split("_")[1])
         elif name.startswith("furniture_"):
             assert rooms[g] == scene.spec.furniture[int(name.split("_")[1])].room

@@ -1,4 +1,4 @@
-"""Entry point: ``python -m memnav.bench {render,env,reach,train,scan,gpu} [options]``."""
+"""Entry point: ``python -m memnav.bench {render,env,reach,train,scan,profile,gpu} [options]``."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ def main(argv: list[str] | None = None) -> None:
     r = sub.add_parser("render", help="panorama rendering vs a bare mujoco.Renderer floor")
     r.add_argument("--json", default="runs/bench/render.json", help="where to write results")
     r.add_argument("--seed", type=int, default=3, help="house seed (the default house)")
+    r.add_argument("--large-seed", type=int, default=5,
+                   help="a large house (seed 5: nine rooms), timed alternating with --seed")
     r.add_argument("--rounds", type=int, default=5, help="alternating ours/floor rounds")
     r.add_argument("--seconds", type=float, default=1.0, help="seconds per round")
     r.add_argument("--workers", type=int, nargs="*", default=[1, 2],
@@ -50,6 +52,20 @@ def main(argv: list[str] | None = None) -> None:
     sc.add_argument("--seconds", type=float, default=2.0, help="seconds per round")
     sc.add_argument("--views", type=int, default=4)
     sc.add_argument("--size", type=int, default=128, help="pixels per view side")
+    pr = sub.add_parser("profile", help="where the time goes (py-spy over every process)")
+    pr.add_argument("what", choices=["train", "expert"])
+    pr.add_argument("--json", default=None, help="where to write results "
+                    "(default runs/bench/profile_<what>.json)")
+    pr.add_argument("--config", nargs="+",
+                    default=["configs/ppo/cpu.yaml", "configs/ppo/variants/ep_memory.yaml"],
+                    help="train: PPO config files, composed in order")
+    pr.add_argument("--updates", type=int, default=4, help="train: PPO updates")
+    pr.add_argument("--reachability-checkpoint", default=None,
+                    help="train: stage-1 checkpoint (default: an untrained one)")
+    pr.add_argument("--episodes", type=int, default=48, help="expert: episodes")
+    pr.add_argument("--scenes", type=int, default=24, help="expert: train houses")
+    pr.add_argument("--rate", type=int, default=50, help="samples per second")
+    pr.add_argument("--no-cull", action="store_true", help="render without culling")
     g = sub.add_parser("gpu", help="all GPU figures in one run (< 8 minutes)")
     g.add_argument("--out", default="runs/bench/gpu", help="directory for every result")
     g.add_argument("--budget", type=float, default=470.0, help="seconds for all steps")
@@ -79,6 +95,11 @@ def main(argv: list[str] | None = None) -> None:
         from memnav.bench import scan
 
         scan.run(args)
+    elif args.which == "profile":
+        from memnav.bench import profile
+
+        args.json = args.json or f"runs/bench/profile_{args.what}.json"
+        profile.run(args)
     elif args.which == "reach":
         from memnav.bench import reach
 

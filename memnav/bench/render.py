@@ -134,7 +134,7 @@ def peak_rss_mb() -> float:
 def _worker(seed: int, cam: CameraConfig, seconds: float, start, queue) -> None:
     spec = generate_house(seed)
     poses = _poses(seed)
-    with PanoramaRenderer(build_model(spec), cam) as r:
+    with PanoramaRenderer(build_model(spec), cam, spec=spec) as r:
         r.render(*poses[0])
         start.wait()
         rate = _timed(lambda p: r.render(*p), poses, seconds)
@@ -163,16 +163,22 @@ def run(args) -> dict:
     spec = generate_house(args.seed)
     poses = _poses(args.seed)
     t0 = time.perf_counter()
-    ours = PanoramaRenderer(build_model(spec), cam)
+    ours = PanoramaRenderer(build_model(spec), cam, spec=spec)
     ours.render(*poses[0])
     cold = time.perf_counter() - t0
+    large_spec = generate_house(args.large_seed)
+    large = PanoramaRenderer(build_model(large_spec), cam, spec=large_spec)
+    large_poses = _poses(args.large_seed)
+    large.render(*large_poses[0])
     floor = FloorRenderer(build_model(spec), cam)
     floor.render(poses[0])
-    ours_rates, floor_rates = [], []
+    ours_rates, floor_rates, large_rates = [], [], []
     for _ in range(args.rounds):
         ours_rates.append(_timed(lambda p: ours.render(*p), poses, args.seconds))
         floor_rates.append(_timed(floor.render, poses, args.seconds))
+        large_rates.append(_timed(lambda p: large.render(*p), large_poses, args.seconds))
     floor.close()
+    large.close()
     latency = new_house_latency(ours, [args.seed + 100 + k for k in range(5)])
     result = {
         "date": _dt.date.today().isoformat(),
@@ -185,6 +191,10 @@ def run(args) -> dict:
         "panoramas_per_s": statistics.median(ours_rates),
         "floor_panoramas_per_s": statistics.median(floor_rates),
         "frames_per_s": statistics.median(ours_rates) * cam.views,
+        "large_house_seed": args.large_seed, "large_house_rooms": len(large_spec.rooms),
+        "house_rooms": len(spec.rooms),
+        "large_house_panoramas_per_s": statistics.median(large_rates),
+        "large_house_ratio": statistics.median(large_rates) / statistics.median(ours_rates),
         "cold_start_s": cold,
         **latency,
     }
@@ -205,6 +215,10 @@ def _rows(r: dict) -> list[tuple[str, str]]:
         ("panoramas/s (ours, one pass)", f"{r['panoramas_per_s']:.1f}"),
         ("panoramas/s (floor, mujoco.Renderer x v)", f"{r['floor_panoramas_per_s']:.1f}"),
         ("ratio (target >= 1.0)", f"{r['ratio']:.2f}"),
+        (f"panoramas/s, {r['large_house_rooms']}-room house (seed {r['large_house_seed']})",
+         f"{r['large_house_panoramas_per_s']:.1f}"),
+        (f"large-house ratio vs {r['house_rooms']} rooms (target >= 0.8)",
+         f"{r['large_house_ratio']:.2f}"),
         (f"frames/s ({r['height']}x{r['width']})", f"{r['frames_per_s']:.0f}"),
         ("new house: generate + compile + render", f"{r['new_house_s'] * 1000:.0f} ms "
          f"(gen {r['generate_s'] * 1000:.0f}, compile {r['compile_s'] * 1000:.0f}, "

@@ -5,6 +5,11 @@ Walls are a few boxes: every room edge is one half-thickness "skin" box on that 
 lintel; the footprint gets exterior skins. Floors are one box per room, the ceiling one box.
 Materials are shared across geoms and repeat per metre (``texuniform``). All geoms are
 visual only: the agent is a kinematic camera, so nothing is simulated.
+
+Static batching (``VisualConfig.batch_furniture``): the box parts of a room's furniture that
+share a look (a material, or a colour) are one UV-mapped mesh, ``batch_<room>_<k>``, textured
+per metre like the walls, so a room costs a few draw calls rather than one per part; round
+parts (cylinders, spheres, ellipsoids) stay primitives with cube-mapped materials.
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ class VisualConfig:
     headlight_specular: float = 0.05
     offscreen: tuple[int, int] = (1024, 1024)
     """Default offscreen buffer (width, height); renderers enlarge it as they need."""
+    batch_furniture: bool = True
+    """Merge each room's furniture boxes of one look into one mesh (fewer draw calls)."""
 
 
 def _box(body, name: str, lo: tuple[float, float, float], hi: tuple[float, float, float],
@@ -133,8 +140,9 @@ def box_mesh(boxes: list[Box]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     return np.array(verts), np.array(faces, np.int32), np.array(uvs), np.array(normals)
 
 
-def _mesh_geom(mj: mujoco.MjSpec, name: str, boxes: list[Box], material: str, group: int) -> None:
-    verts, faces, uvs, normals = box_mesh(boxes)
+def _mesh_geom(mj: mujoco.MjSpec, name: str, boxes: list[Box], material: str, group: int,
+               mesh_arrays=None, rgba=None) -> None:
+    verts, faces, uvs, normals = mesh_arrays if mesh_arrays is not None else box_mesh(boxes)
     mesh = mj.add_mesh(name=name)
     mesh.uservert = verts.ravel().tolist()
     mesh.userface = faces.ravel().tolist()
@@ -143,8 +151,9 @@ def _mesh_geom(mj: mujoco.MjSpec, name: str, boxes: list[Box], material: str, gr
     mesh.userfacetexcoord = faces.ravel().tolist()
     mesh.userfacenormal = faces.ravel().tolist()
     mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+    look = {"material": material} if material else {"rgba": list(rgba)}
     mj.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name,
-                          material=material, group=group, contype=0, conaffinity=0)
+                          group=group, contype=0, conaffinity=0, **look)
 
 
 CUBE = ":cube"  # suffix of the cube-mapped copy of a material, used on furniture
@@ -176,7 +185,47 @@ def _add_materials(mj: mujoco.MjSpec, flat: list[str], cube: list[str]) -> None:
         mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = full
 
 
-def _furniture(mj: mujoco.MjSpec, spec: HouseSpec) -> None:
+def _placed_box_mesh(part: F.Part, x: float, y: float, yaw: float):
+    """``box_mesh`` of one box part of an item at (x, y, yaw): world vertices and normals,
+    UVs in metres along the part's own faces."""
+    lo = tuple(c - h for c, h in zip(part.pos, part.size))
+    hi = tuple(c + h for c, h in zip(part.pos, part.size))
+    verts, faces, uvs, normals = box_mesh([(lo, hi)])
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    return verts @ rot.T + np.array([x, y, 0.0]), faces, uvs, normals @ rot.T
+
+
+def _batched_furniture(mj: mujoco.MjSpec, spec: HouseSpec) -> set[tuple[int, int]]:
+    """One mesh per (room, look) of the furniture's box parts; returns the (item, part)
+    indices it drew."""
+    groups: dict[tuple[int, object], list] = {}
+    done = set()
+    for i, item in enumerate(spec.furniture):
+        if item.kind == "mesh":
+            continue
+        mats = item.materials
+        for k, part in enumerate(F.parts(item.kind, item.size)):
+            if part.type != "box":
+                continue
+            look = tuple(part.rgba) if part.rgba else mats[min(part.mat, len(mats) - 1)]
+            groups.setdefault((item.room, look), []).append(
+                _placed_box_mesh(part, item.x, item.y, item.yaw))
+            done.add((i, k))
+    for n, ((room, look), meshes) in enumerate(groups.items()):
+        offset, faces = 0, []
+        for v, f, _, _ in meshes:
+            faces.append(f + offset)
+            offset += len(v)
+        arrays = (np.concatenate([m[0] for m in meshes]), np.concatenate(faces),
+                  np.concatenate([m[2] for m in meshes]), np.concatenate([m[3] for m in meshes]))
+        material = look if isinstance(look, str) else None
+        _mesh_geom(mj, f"batch_{room}_{n}", [], material, GROUP_FURNITURE, arrays,
+                   rgba=None if material else look)
+    return done
+
+
+def _furniture(mj: mujoco.MjSpec, spec: HouseSpec, batched: set[tuple[int, int]]) -> None:
     for i, item in enumerate(spec.furniture):
         yaw = item.yaw
         body = mj.worldbody.add_body(name=f"furniture_{i}", pos=[item.x, item.y, 0.0],
@@ -188,6 +237,8 @@ def _furniture(mj: mujoco.MjSpec, spec: HouseSpec) -> None:
             continue
         mats = item.materials
         for k, part in enumerate(F.parts(item.kind, item.size)):
+            if (i, k) in batched:
+                continue
             kwargs = {"rgba": list(part.rgba)} if part.rgba else {
                 "material": mats[min(part.mat, len(mats) - 1)] + CUBE}
             body.add_geom(name=f"furniture_{i}_{k}", type=_GEOM[part.type], pos=list(part.pos),
@@ -210,6 +261,8 @@ def build_spec(spec: HouseSpec, visual: VisualConfig | None = None) -> mujoco.Mj
     for r in spec.rooms:
         flat += [r.floor_material, r.wall_material]
     cube = [m for f in spec.furniture for m in f.materials]
+    if vis.batch_furniture:  # batched boxes tile their materials per metre, as walls do
+        flat += cube
     _add_materials(mj, list(dict.fromkeys(flat)), list(dict.fromkeys(cube)))
     world = mj.worldbody
     w, d = spec.footprint
@@ -222,7 +275,8 @@ def build_spec(spec: HouseSpec, visual: VisualConfig | None = None) -> mujoco.Mj
     _mesh_geom(mj, "exterior", exterior_boxes(spec), spec.exterior_material, GROUP_STRUCTURE)
     _box(world, "ceiling", (-t, -t, spec.wall_height), (w + t, d + t, spec.wall_height + 0.05),
          spec.ceiling_material, GROUP_CEILING)
-    _furniture(mj, spec)
+    batched = _batched_furniture(mj, spec) if vis.batch_furniture else set()
+    _furniture(mj, spec, batched)
     for i, light in enumerate(spec.lights):
         # a spot light with a 180-degree cutoff is an omnidirectional point light in
         # MuJoCo's classic renderer (its mjLIGHT_POINT type draws nothing there)

@@ -23,7 +23,7 @@ from memnav.envs.motion import Action, MotionConfig, Pose
 from memnav.envs.render import CameraConfig, PanoramaRenderer
 from memnav.envs.scene import Scene
 
-FORMAT_VERSION = 2  # 2: renders with the headlight counted right (see render.py)
+FORMAT_VERSION = 3  # 2: the headlight counted right (render.py); 3: furniture boxes batched (builder.py)
 
 
 @dataclass(frozen=True)

@@ -144,6 +144,7 @@ class PanoramaRenderer:
         c = self.config
         self.model = model
         self.spec = spec if c.cull else None
+        self._table: _GeomTable | None = None  # set when the scene is filled
         self._visible = visible_rooms(spec) if self.spec is not None else None
         self._geom_room = geom_rooms(model, spec) if self.spec is not None else None
         self.data = data if data is not None else make_data(model)

@@ -95,8 +95,9 @@ def visible_rooms(spec: HouseSpec, cell: float = 0.05, spacing: float = 0.5,
 
 def geom_rooms(model: mujoco.MjModel, spec: HouseSpec) -> np.ndarray:
     """The room each geom of a built house belongs to (``memnav.envs.builder``'s names:
-    ``floor_<i>``, ``wall_<i>``, ``furniture_<j>...`` of ``spec.furniture[j].room``); -1 for
-    geoms seen from everywhere (ceiling, exterior) and any other geom."""
+    ``floor_<i>``, ``wall_<i>``, ``batch_<i>_<k>``, ``furniture_<j>...`` of
+    ``spec.furniture[j].room``); -1 for geoms seen from everywhere (ceiling, exterior) and any
+    other geom."""
     rooms = np.full(model.ngeom, -1, np.int32)
     for g in range(model.ngeom):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or ""
@@ -104,7 +105,7 @@ def geom_rooms(model: mujoco.MjModel, spec: HouseSpec) -> np.ndarray:
         index = rest.split("_")[0]
         if not index.isdigit():
             continue
-        if kind in ("floor", "wall"):
+        if kind in ("floor", "wall", "batch"):
             rooms[g] = int(index)
         elif kind == "furniture" and int(index) < len(spec.furniture):
             rooms[g] = spec.furniture[int(index)].room
