@@ -8,8 +8,8 @@ MuJoCo scene is updated once per model; only cameras and the nearest lights chan
 
 Culling (``CameraConfig.cull``): each view draws only the geoms whose bounding sphere meets
 its frustum, and — given the house's ``HouseSpec`` (procedural houses, HouseSpec files) — that
-belong to a room visible from the camera's room (``memnav.envs.visibility``) or are seen from
-everywhere (ceiling, exterior). The scene is filled once per house; a view writes the kept
+belong to the camera's room, to a room seen through one of its doors inside the frustum
+(``memnav.envs.visibility``), or to everywhere (ceiling, exterior). The scene is filled once per house; a view writes the kept
 geoms' records from a pristine copy into it (``_GeomTable``), so a large house costs about
 what one view of it shows, and what is drawn does not change.
 """
@@ -27,7 +27,7 @@ import numpy as np
 from memnav.envs import gl
 from memnav.envs.builder import GROUP_CEILING, make_data
 from memnav.envs.house import HouseSpec
-from memnav.envs.visibility import geom_rooms, visible_rooms
+from memnav.envs.visibility import geom_rooms, visible_through_doors
 
 _DOOR_MARGIN = 0.5
 """A camera this close (metres) to a door also sees what that door's rooms see."""
@@ -145,8 +145,12 @@ class PanoramaRenderer:
         self.model = model
         self.spec = spec if c.cull else None
         self._table: _GeomTable | None = None  # set when the scene is filled
-        self._visible = visible_rooms(spec) if self.spec is not None else None
+        self._through = visible_through_doors(spec) if self.spec is not None else None
         self._geom_room = geom_rooms(model, spec) if self.spec is not None else None
+        if self.spec is not None:  # door openings as spheres, for the per-view frustum test
+            d = spec.doors
+            self._door_centre = np.array([[x.x, x.y, x.height / 2] for x in d]).reshape(-1, 3)
+            self._door_radius = np.array([math.hypot(x.width / 2, x.height / 2) for x in d])
         self.data = data if data is not None else make_data(model)
         g = model.vis.global_
         g.offwidth = max(g.offwidth, c.views * c.width)
@@ -255,9 +259,10 @@ class PanoramaRenderer:
             ids = np.array([g.objid for g in geoms])
             self._room[is_geom] = self._geom_room[ids[is_geom]]
 
-    def _rooms_at(self, x: float, y: float) -> set[int] | None:
-        """The rooms visible from (x, y): those of its room and, within ``_DOOR_MARGIN`` of a
-        door, of that door's rooms; None outside every room or without a HouseSpec."""
+    def _rooms_at(self, x: float, y: float) -> list[int] | None:
+        """The rooms whose doors the camera at (x, y) looks through: its room and, within
+        ``_DOOR_MARGIN`` of a door, that door's rooms; None outside every room or without a
+        HouseSpec (then rooms do not cull)."""
         spec = self.spec
         if spec is None:
             return None
@@ -266,32 +271,46 @@ class PanoramaRenderer:
             return None
         near = [k for d in spec.doors if math.hypot(d.x - x, d.y - y) < d.width / 2 + _DOOR_MARGIN
                 for k in (d.a, d.b)]
-        return set().union(*(self._visible[r] for r in here + near))
+        return sorted(set(here + near))
 
-    def _in_frustum(self, pos: np.ndarray, yaw: float) -> np.ndarray:
-        """Geoms whose bounding sphere meets the view's frustum (a conservative test)."""
+    def _view_rooms(self, rooms: list[int], pos: np.ndarray, yaw: float) -> set[int]:
+        """What one view can show of the house: ``rooms``, and what each of their doors inside
+        the view's frustum lets it see."""
+        doors = self._spheres_in_frustum(self._door_centre, self._door_radius, pos, yaw)
+        out = set(rooms)
+        for r in rooms:
+            for k, seen in self._through[r].items():
+                if doors[k]:
+                    out |= seen
+        return out
+
+    def _spheres_in_frustum(self, centre: np.ndarray, radius: np.ndarray, pos: np.ndarray,
+                            yaw: float) -> np.ndarray:
+        """Which spheres meet the frustum of the view at ``pos`` facing ``yaw`` (a
+        conservative test: a sphere outside one of its six planes cannot be seen)."""
         c = self.config
-        d = self._centre - pos
+        d = centre - pos
         fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
         right = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
         xc, yc, zc = d @ right, d[:, 2], d @ fwd
         a = c.hfov / 2
         b = math.atan(math.tan(a) * c.height / c.width)
-        r = self._radius
-        inside = ((xc * math.cos(a) - zc * math.sin(a) <= r)
-                  & (-xc * math.cos(a) - zc * math.sin(a) <= r)
-                  & (yc * math.cos(b) - zc * math.sin(b) <= r)
-                  & (-yc * math.cos(b) - zc * math.sin(b) <= r)
-                  & (zc >= c.znear - r) & (zc <= c.zfar + r))
-        return inside | self._always
+        r = radius
+        return ((xc * math.cos(a) - zc * math.sin(a) <= r)
+                & (-xc * math.cos(a) - zc * math.sin(a) <= r)
+                & (yc * math.cos(b) - zc * math.sin(b) <= r)
+                & (-yc * math.cos(b) - zc * math.sin(b) <= r)
+                & (zc >= c.znear - r) & (zc <= c.zfar + r))
 
-    def _cull(self, keep_rooms: set[int] | None, pos: np.ndarray, yaw: float) -> None:
-        """Writes the view's geoms into the scene (all of them without culling)."""
+    def _cull(self, rooms: list[int] | None, pos: np.ndarray, yaw: float) -> None:
+        """Writes the view's geoms into the scene: those in its frustum and, with ``rooms``
+        (the camera's), in a room the view can see."""
         if self._table is None:
             return
-        keep = self._in_frustum(pos, yaw)
-        if keep_rooms is not None:
-            keep &= np.isin(self._room, list(keep_rooms)) | (self._room < 0)
+        keep = self._spheres_in_frustum(self._centre, self._radius, pos, yaw) | self._always
+        if rooms is not None:
+            seen = list(self._view_rooms(rooms, pos, yaw))
+            keep &= np.isin(self._room, seen) | (self._room < 0)
         rows = self._pristine[keep]
         self._table.rows[:len(rows)] = rows
         self.scene.ngeom = len(rows)
@@ -339,7 +358,7 @@ class PanoramaRenderer:
             head.pos[:] = pos
             head.dir[:] = fwd
 
-    def _prepare(self, x: float, y: float) -> tuple[np.ndarray, set[int] | None]:
+    def _prepare(self, x: float, y: float) -> tuple[np.ndarray, list[int] | None]:
         self._ensure_context()
         if not self._scene_ready:
             self._update_scene()

@@ -4,7 +4,8 @@ A house's rooms are axis-aligned rectangles whose walls block sight except at do
 ``s`` can be seen from room ``r`` only along a line through one of ``r``'s doors. On a floor
 raster (rooms' interiors and door openings free, walls blocked), rays from a grid of points in
 ``r`` through samples along each of its door openings are marched on from the door until they
-hit a wall; every room they cross is visible. Door openings count as open to any height (lintels
+hit a wall; every room they cross is visible through that door. A view of the renderer then
+draws, besides the camera's room, only what the doors inside its frustum show. Door openings count as open to any height (lintels
 ignored), and a door's two rooms always see each other: the sets err on the side of drawing.
 """
 
@@ -37,9 +38,10 @@ def _raster(spec: HouseSpec, cell: float) -> tuple[np.ndarray, float]:
     return labels, pad
 
 
-def visible_rooms(spec: HouseSpec, cell: float = 0.05, spacing: float = 0.5,
-                  door_spacing: float = 0.15) -> list[frozenset[int]]:
-    """For each room, the rooms visible from anywhere inside it (itself included).
+def visible_through_doors(spec: HouseSpec, cell: float = 0.05, spacing: float = 0.5,
+                          door_spacing: float = 0.15) -> list[dict[int, frozenset[int]]]:
+    """For each room, for each of its doors (index into ``spec.doors``), the rooms seen from
+    anywhere inside the room through that door (the door's two rooms included).
 
     Args:
         spec: the house.
@@ -53,44 +55,57 @@ def visible_rooms(spec: HouseSpec, cell: float = 0.05, spacing: float = 0.5,
     steps = np.arange(0.0, reach, cell)
     out = []
     for i, r in enumerate(spec.rooms):
-        seen = {i}
         xs = np.arange(r.x0 + t + 0.05, r.x1 - t - 0.05 + 1e-9, spacing)
         ys = np.arange(r.y0 + t + 0.05, r.y1 - t - 0.05 + 1e-9, spacing)
         points = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
-        targets = []
-        for door in spec.doors:
+        through = {}
+        for k, door in enumerate(spec.doors):
             if i not in (door.a, door.b):
                 continue
-            seen |= {door.a, door.b}
+            seen = {door.a, door.b}
             u = np.linspace(-door.width / 2, door.width / 2,
                             max(2, int(math.ceil(door.width / door_spacing)) + 1))
-            along = np.stack([door.x + u, np.full_like(u, door.y)], -1) if door.axis == "x" \
+            tgt = np.stack([door.x + u, np.full_like(u, door.y)], -1) if door.axis == "x" \
                 else np.stack([np.full_like(u, door.x), door.y + u], -1)
-            targets.append(along)
-        if targets and len(points):
-            # a room is convex, so a sight line from p in it to a door sample a runs inside it:
-            # march from a on, one ray per (door sample, direction to 0.5 degree)
-            tgt = np.concatenate(targets)
-            vec = tgt[None, :, :] - points[:, None, :]
-            angle = np.round(np.degrees(np.arctan2(vec[..., 1], vec[..., 0])) * 2).astype(int)
-            pairs = np.unique(np.stack([np.broadcast_to(np.arange(len(tgt)), angle.shape),
-                                        angle], -1).reshape(-1, 2), axis=0)
-            origin = tgt[pairs[:, 0]]
-            theta = np.radians(pairs[:, 1] / 2.0)
-            direction = np.stack([np.cos(theta), np.sin(theta)], -1)
-            for chunk in np.array_split(np.arange(len(origin)), max(1, len(origin) // 2000)):
-                pts = origin[chunk, None, :] + direction[chunk, None, :] * steps[None, :, None]
-                ij = np.floor((pts + pad) / cell).astype(np.int32)
-                inside = ((ij[..., 0] >= 0) & (ij[..., 0] < labels.shape[0])
-                          & (ij[..., 1] >= 0) & (ij[..., 1] < labels.shape[1]))
-                lab = np.where(inside, labels[np.clip(ij[..., 0], 0, labels.shape[0] - 1),
-                                              np.clip(ij[..., 1], 0, labels.shape[1] - 1)], -2)
-                blocked = lab == -2
-                first = np.where(blocked.any(1), blocked.argmax(1), lab.shape[1])
-                alive = np.arange(lab.shape[1])[None, :] < first[:, None]
-                seen |= set(np.unique(lab[alive & (lab >= 0)]).tolist())
-        out.append(frozenset(seen))
+            if len(points):
+                seen |= _cast(labels, pad, cell, steps, points, tgt)
+            through[k] = frozenset(seen)
+        out.append(through)
     return out
+
+
+def _cast(labels: np.ndarray, pad: float, cell: float, steps: np.ndarray, points: np.ndarray,
+          tgt: np.ndarray) -> set[int]:
+    """Rooms crossed by rays from ``points`` through door samples ``tgt``, marched from the
+    door on (a room is convex: the part from a point in it to its door lies inside it), one ray
+    per (door sample, direction to 0.5 degree), until a wall."""
+    vec = tgt[None, :, :] - points[:, None, :]
+    angle = np.round(np.degrees(np.arctan2(vec[..., 1], vec[..., 0])) * 2).astype(int)
+    pairs = np.unique(np.stack([np.broadcast_to(np.arange(len(tgt)), angle.shape), angle], -1)
+                      .reshape(-1, 2), axis=0)
+    origin = tgt[pairs[:, 0]]
+    theta = np.radians(pairs[:, 1] / 2.0)
+    direction = np.stack([np.cos(theta), np.sin(theta)], -1)
+    seen: set[int] = set()
+    for chunk in np.array_split(np.arange(len(origin)), max(1, len(origin) // 2000)):
+        pts = origin[chunk, None, :] + direction[chunk, None, :] * steps[None, :, None]
+        ij = np.floor((pts + pad) / cell).astype(np.int32)
+        inside = ((ij[..., 0] >= 0) & (ij[..., 0] < labels.shape[0])
+                  & (ij[..., 1] >= 0) & (ij[..., 1] < labels.shape[1]))
+        lab = np.where(inside, labels[np.clip(ij[..., 0], 0, labels.shape[0] - 1),
+                                      np.clip(ij[..., 1], 0, labels.shape[1] - 1)], -2)
+        blocked = lab == -2
+        first = np.where(blocked.any(1), blocked.argmax(1), lab.shape[1])
+        alive = np.arange(lab.shape[1])[None, :] < first[:, None]
+        seen |= set(np.unique(lab[alive & (lab >= 0)]).tolist())
+    return seen
+
+
+def visible_rooms(spec: HouseSpec, **kwargs) -> list[frozenset[int]]:
+    """For each room, the rooms visible from anywhere inside it (itself included): the union
+    over its doors of ``visible_through_doors``."""
+    return [frozenset({i}.union(*through.values()))
+            for i, through in enumerate(visible_through_doors(spec, **kwargs))]
 
 
 def geom_rooms(model: mujoco.MjModel, spec: HouseSpec) -> np.ndarray:
