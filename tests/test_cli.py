@@ -83,6 +83,25 @@ def _bench(which: str, out, *args: str) -> tuple[dict, str]:
     return json.loads(out.read_text()), proc.stdout
 
 
+def test_render_benchmark_with_the_miniworld_peer(tmp_path):
+    """`bench render --peer miniworld --tiny` times Miniworld alternating with ours and writes
+    the peer keys; without Miniworld it says how to install it."""
+    from memnav.bench import peer
+
+    if not peer.available():
+        proc = subprocess.run([sys.executable, "-m", "memnav.bench", "render", "--tiny",
+                               "--peer", "miniworld", "--json", str(tmp_path / "r.json")],
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode != 0 and "pip install miniworld" in proc.stderr
+        pytest.skip("Miniworld is not installed (pip install -e '.[bench]'): checked the message")
+    r, stdout = _bench("render", tmp_path / "render.json", "--tiny", "--peer", "miniworld")
+    for key in ("frames_per_s", "peer_frames_per_s", "peer_ratio", "large_house_ratio"):
+        assert key in r, key
+    assert r["frames_per_s"] == pytest.approx(r["views"] * r["panoramas_per_s"])
+    assert r["peer_ratio"] == pytest.approx(r["frames_per_s"] / r["peer_frames_per_s"])
+    assert r["peer_frames_per_s"] > 0 and "peer ratio" in stdout
+
+
 def test_render_benchmark_writes_its_json(tmp_path):
     r, stdout = _bench("render", tmp_path / "render.json", "--rounds", "1", "--seconds", "0.2",
                        "--workers", "1", "--size", "32")

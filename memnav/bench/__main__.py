@@ -20,6 +20,10 @@ def main(argv: list[str] | None = None) -> None:
                    help="process counts for the multi-process figures")
     r.add_argument("--views", type=int, default=4)
     r.add_argument("--size", type=int, default=128, help="pixels per view side")
+    r.add_argument("--peer", choices=["miniworld"], default=None,
+                   help="also time a peer simulator, alternating (Miniworld's FourRooms)")
+    r.add_argument("--tiny", action="store_true",
+                   help="a quick check: 1 round of 0.2 s, one worker, 32^2 views")
     e = sub.add_parser("env", help="ImageNav-v0 steps/s vs rendering alone")
     e.add_argument("--json", default="runs/bench/env.json", help="where to write results")
     e.add_argument("--seed", type=int, default=3, help="house seed")
@@ -82,6 +86,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.which == "render":
         from memnav.bench import render
 
+        if args.tiny:
+            args.rounds, args.seconds, args.workers, args.size = 1, 0.2, [1], 32
         render.run(args)
     elif args.which == "env":
         from memnav.bench import env

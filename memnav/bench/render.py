@@ -23,6 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from memnav.bench.peer import MiniworldPeer
 from memnav.bench.report import report
 from memnav.envs import materials as M
 from memnav.envs.builder import build_model, make_data
@@ -172,11 +173,18 @@ def run(args) -> dict:
     large.render(*large_poses[0])
     floor = FloorRenderer(build_model(spec), cam)
     floor.render(poses[0])
-    ours_rates, floor_rates, large_rates = [], [], []
-    for _ in range(args.rounds):
-        ours_rates.append(_timed(lambda p: ours.render(*p), poses, args.seconds))
-        floor_rates.append(_timed(floor.render, poses, args.seconds))
-        large_rates.append(_timed(lambda p: large.render(*p), large_poses, args.seconds))
+    peer = MiniworldPeer(cam.width, cam.height) if args.peer == "miniworld" else None
+    ours_rates, floor_rates, large_rates, peer_rates = [], [], [], []
+    try:
+        for _ in range(args.rounds):
+            ours_rates.append(_timed(lambda p: ours.render(*p), poses, args.seconds))
+            floor_rates.append(_timed(floor.render, poses, args.seconds))
+            large_rates.append(_timed(lambda p: large.render(*p), large_poses, args.seconds))
+            if peer is not None:
+                peer_rates.append(peer.rate(args.seconds))
+    finally:
+        if peer is not None:
+            peer.close()
     floor.close()
     large.close()
     latency = new_house_latency(ours, [args.seed + 100 + k for k in range(5)])
@@ -199,6 +207,9 @@ def run(args) -> dict:
         **latency,
     }
     result["ratio"] = result["panoramas_per_s"] / result["floor_panoramas_per_s"]
+    if peer_rates:  # frames: ours are views x panoramas, the peer's one image per step
+        result.update(peer="miniworld FourRooms", peer_frames_per_s=statistics.median(peer_rates))
+        result["peer_ratio"] = result["frames_per_s"] / result["peer_frames_per_s"]
     ours.close()
     result["bench_process_rss_mb"] = peak_rss_mb()
     workers = {n: multi_process(args.seed, cam, n, args.seconds * 2)
@@ -227,4 +238,8 @@ def _rows(r: dict) -> list[tuple[str, str]]:
         ("cold start (context + first panorama)", f"{r['cold_start_s']:.2f} s"),
         ("peak RSS of one renderer process", f"{r['rss_mb']:.0f} MB"),
     ] + [(f"{n} worker process(es), total panoramas/s", f"{v:.1f}")
-         for n, v in r["workers"].items()]
+         for n, v in r["workers"].items()] + ([
+        (f"peer: {r['peer']} frames/s ({r['height']}x{r['width']})",
+         f"{r['peer_frames_per_s']:.0f}"),
+        ("peer ratio, our frames/s / the peer's (target >= 1.0)", f"{r['peer_ratio']:.2f}"),
+    ] if "peer_ratio" in r else [])
