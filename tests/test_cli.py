@@ -167,7 +167,23 @@ def test_train_benchmark_writes_its_json(tmp_path):
     shares = [r[k] for k in ("sim_share", "forward_share", "update_share")]
     assert all(0 < s < 1 for s in shares) and abs(sum(shares) - 1) < 0.05
     assert r["bottleneck"] in ("sim", "forward", "update")
-    assert np.isclose(r["ratio"], r["env_steps_per_s"] / r["env_only_steps_per_s"])
+    assert np.isclose(r["ratio"], r["env_steps_per_s"] / r["render_only_steps_per_s"])
+    assert np.isclose(r["env_only_ratio"], r["env_steps_per_s"] / r["env_only_steps_per_s"])
+
+
+def test_train_benchmark_over_the_cpu_configs(tmp_path):
+    """Without --config, `bench train` measures each CPU config beside the render-only rate
+    of the same env count and image size (here a subset, at toy sizes)."""
+    names = ["rl_baseline", "ep_memory", "frozen_encoder", "expert"]
+    r, stdout = _bench("train", tmp_path / "train.json", "--tiny", "--only", *names)
+    assert set(r["configs"]) == set(names) and r["tiny"]
+    for name, c in r["configs"].items():
+        assert c["env_steps_per_s"] > 0 and c["render_only_steps_per_s"] > 0, name
+        assert np.isclose(c["ratio"], c["env_steps_per_s"] / c["render_only_steps_per_s"])
+        assert name in stdout
+    assert r["configs"]["ep_memory"]["memory"] == "episodic"
+    assert r["configs"]["frozen_encoder"]["freeze_encoder"]
+    assert r["configs"]["expert"]["num_envs"] == 1
 
 
 def test_train_benchmark_names_a_bad_config(tmp_path):

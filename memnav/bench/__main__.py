@@ -41,9 +41,13 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--batch", type=int, default=None, help="override the config's batch")
     tr = sub.add_parser("train", help="stage 2 (PPO) env steps/s and time shares")
     tr.add_argument("--json", default="runs/bench/train.json", help="where to write results")
-    tr.add_argument("--config", nargs="+",
-                    default=["configs/ppo/cpu.yaml", "configs/ppo/variants/data_aug.yaml"],
-                    help="PPO config files, composed in order (like --config A --config B)")
+    tr.add_argument("--config", nargs="+", default=None,
+                    help="one PPO config (files composed in order, like --config A --config "
+                         "B); default: every CPU config (variants, frozen encoder, expert)")
+    tr.add_argument("--only", nargs="+", default=None,
+                    choices=["rl_baseline", "data_aug", "ep_memory", "lt_memory",
+                             "frozen_encoder", "expert"], help="these CPU configs only")
+    tr.add_argument("--tiny", action="store_true", help="toy sizes (testing the command)")
     tr.add_argument("--reachability-checkpoint", default=None,
                     help="stage-1 checkpoint (memory variants)")
     tr.add_argument("--updates", type=int, default=5, help="timed updates (after a warm-up one)")

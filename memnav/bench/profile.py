@@ -31,6 +31,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from memnav.bench.report import report
+from memnav.bench.train import stage1_checkpoint
 
 RULES: tuple[tuple[str, str], ...] = (
     ("start-up", r"_find_and_load|_bootstrap_external"),
@@ -73,20 +74,6 @@ def breakdown(raw: str) -> dict:
 
 
 # ----------------------------------------------------------------------------- workloads
-
-
-def _stage1_checkpoint(path: Path) -> str:
-    """An untrained stage-1 network like the CPU default's (a profile needs its cost, not its
-    skill)."""
-    import lightning as L
-    import torch
-
-    from memnav.lit.reachability import ReachabilityModule
-
-    m = ReachabilityModule(backbone="small", norm="batch", hidden=512, pair_features="symmetric")
-    torch.save({"state_dict": m.state_dict(), "hyper_parameters": dict(m.hparams),
-                "pytorch-lightning_version": L.__version__}, path)
-    return str(path)
 
 
 def _train(configs: list[str], updates: int, cull: bool, reach: str | None) -> None:
@@ -142,7 +129,7 @@ def run(args) -> dict:
         if args.what == "train":
             child.update(config=list(args.config), updates=args.updates,
                          reach=args.reachability_checkpoint
-                         or _stage1_checkpoint(Path(tmp) / "stage1.ckpt"))
+                         or stage1_checkpoint(Path(tmp) / "stage1.ckpt"))
         else:
             child.update(episodes=args.episodes, scenes=args.scenes)
         raw = Path(tmp) / "samples.txt"

@@ -14,6 +14,7 @@ import datetime as _dt
 import os
 import platform
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,8 +23,11 @@ import torch
 import yaml
 
 from memnav.bench.env import vector_rate
+from memnav.bench.render import multi_process
 from memnav.bench.report import report
 from memnav.envs import gl
+from memnav.envs.render import CameraConfig
+from memnav.envs.scene_ids import SceneSplits
 from memnav.lit.ppo import PPOModule
 
 SHARES = ("sim_share", "forward_share", "update_share")
@@ -54,10 +58,11 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-def load_module(configs: str | list[str], reachability_checkpoint: str | None = None
-                ) -> PPOModule:
+def load_module(configs: str | list[str], reachability_checkpoint: str | None = None,
+                overrides: dict | None = None) -> PPOModule:
     """A ``PPOModule`` from PPO YAML configs' ``model.init_args``, composed in order as
-    ``--config A --config B`` composes them (later files override, mappings merge)."""
+    ``--config A --config B`` composes them (later files override, mappings merge), then
+    ``overrides`` (the same nesting: ``{"ppo": {"num_envs": 2}}``)."""
     init: dict = {}
     for config in [configs] if isinstance(configs, str) else configs:
         path = Path(config)
@@ -70,50 +75,145 @@ def load_module(configs: str | list[str], reachability_checkpoint: str | None = 
         raise ValueError(f"{configs}: no model.init_args in these PPO configs")
     if reachability_checkpoint:
         init = _merge(init, {"model": {"reachability_checkpoint": reachability_checkpoint}})
-    return PPOModule(**init)
+    return PPOModule(**_merge(init, overrides or {}))
 
 
-def run(args) -> dict:
-    cuda = args.device == "cuda" or (args.device == "auto" and torch.cuda.is_available())
-    configs = [args.config] if isinstance(args.config, str) else list(args.config)
-    module = load_module(configs, args.reachability_checkpoint)
+BASE = "configs/ppo/cpu.yaml"
+SUITE = {
+    "rl_baseline": [BASE, "configs/ppo/variants/rl_baseline.yaml"],
+    "data_aug": [BASE, "configs/ppo/variants/data_aug.yaml"],
+    "ep_memory": [BASE, "configs/ppo/variants/ep_memory.yaml"],
+    "lt_memory": [BASE, "configs/ppo/variants/lt_memory.yaml"],
+    "frozen_encoder": [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml"],
+    "expert": None,  # the shortest-path expert in one env process (collection for imitation)
+}
+"""The CPU configs ``bench train`` measures when no ``--config`` is given."""
+TINY = {"model": {"size": 32}, "ppo": {"num_envs": 2, "rollout_steps": 8},
+        "task": {"max_steps": 20}}
+
+
+def stage1_checkpoint(path: Path) -> str:
+    """An untrained stage-1 network like the CPU default's, written to ``path``: benchmarks
+    need its cost, not its skill."""
+    from memnav.lit.reachability import ReachabilityModule
+
+    m = ReachabilityModule(backbone="small", norm="batch", hidden=512, pair_features="symmetric")
+    torch.save({"state_dict": m.state_dict(), "hyper_parameters": dict(m.hparams),
+                "pytorch-lightning_version": L.__version__}, path)
+    return str(path)
+
+
+def _render_only(num_envs: int, camera: CameraConfig, seconds: float) -> float:
+    """Panoramas/s of ``num_envs`` processes rendering train houses at ``camera``'s size: the
+    rate a sampler would reach if simulation were rendering alone."""
+    return multi_process(SceneSplits().seeds("train")[0], camera, num_envs, seconds)[0]
+
+
+def measure(configs: list[str], reach: str | None, updates: int, seconds: float, cuda: bool,
+            overrides: dict | None = None) -> dict:
+    """End-to-end env steps/s of a PPO config (median over ``updates`` after a warm-up one),
+    its time shares, the env-only floor (random actions, before and after) and the
+    render-only rate of the same env count and image size."""
+    module = load_module(configs, reach, overrides)
     c, p = module.agent_config, module.ppo
-    floors = [_floor(module, args.seconds)]
+    floors = [_floor(module, seconds)]
     meter = _Meter()
     trainer = L.Trainer(accelerator="gpu" if cuda else "cpu", devices=1, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False,
                         enable_model_summary=False, callbacks=[meter],
-                        max_steps=(args.updates + 1) * p.ppo_epochs * p.num_minibatches)
+                        max_steps=(updates + 1) * p.ppo_epochs * p.num_minibatches)
     t0 = time.perf_counter()
     trainer.fit(module)
     wall = time.perf_counter() - t0
-    floors.append(_floor(module, args.seconds))
+    floors.append(_floor(module, seconds))
     rows = meter.rows[1:]  # the first update includes starting the env workers
     if not rows:
         raise RuntimeError("bench train: no update finished after the warm-up one")
     rate = statistics.median(r["env_steps_per_s"] for r in rows)
     shares = {k: statistics.mean(r[k] for r in rows) for k in SHARES}
     floor = statistics.mean(floors)
-    result = {
-        "date": _dt.date.today().isoformat(),
-        "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs",
-        "device": torch.cuda.get_device_name() if cuda else "cpu",
-        "gl_backend": gl.select_backend(), "config": args.config,
-        "num_envs": p.num_envs, "rollout_steps": p.rollout_steps, "backbone": c.backbone,
-        "views": c.views, "size": c.size, "memory": c.memory, "augment": c.augment,
-        "updates_timed": len(rows), "wall_s": wall,
-        "env_steps_per_s": rate, "env_only_steps_per_s": floor, "ratio": rate / floor,
-        **shares, "bottleneck": max(shares, key=shares.get).removesuffix("_share"),
-    }
-    table = [("device / GL", f"{result['device']} / {result['gl_backend']}"),
-             ("config", f"{' + '.join(configs)} ({p.num_envs} envs x {p.rollout_steps} "
-                        f"steps, {c.backbone}, {c.views} x {c.size}^2, memory={c.memory})"),
-             ("training env steps/s", f"{rate:.1f}"),
-             ("env-only steps/s (floor)", f"{floor:.1f}"),
-             ("ratio", f"{rate / floor:.2f}"),
-             ("share: simulation", f"{shares['sim_share']:.2f}"),
-             ("share: acting (policy + memory)", f"{shares['forward_share']:.2f}"),
-             ("share: PPO update", f"{shares['update_share']:.2f}"),
-             ("bottleneck", result["bottleneck"])]
+    render = _render_only(p.num_envs, CameraConfig(views=c.views, height=c.size, width=c.size),
+                          seconds)
+    return {"config": configs, "num_envs": p.num_envs, "rollout_steps": p.rollout_steps,
+            "backbone": c.backbone, "views": c.views, "size": c.size, "memory": c.memory,
+            "augment": c.augment, "freeze_encoder": c.freeze_encoder,
+            "updates_timed": len(rows), "wall_s": wall, "env_steps_per_s": rate,
+            "render_only_steps_per_s": render, "ratio": rate / render,
+            "env_only_steps_per_s": floor, "env_only_ratio": rate / floor, **shares,
+            "bottleneck": max(shares, key=shares.get).removesuffix("_share")}
+
+
+def measure_expert(seconds: float, size: int = 64, scenes: int = 4) -> dict:
+    """The shortest-path expert stepping one env process (the imitation stage's collection:
+    goal panoramas, geodesic fields and house loads included) for ``seconds``, against one
+    process rendering at the same size."""
+    from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
+    from memnav.envs.oracle import follower_for
+
+    cam = CameraConfig(views=4, height=size, width=size)
+    env = ImageNavEnv(ImageNavConfig(scenes=tuple(SceneSplits().scene_ids("train")[:scenes]),
+                                     episodes_per_scene=10, difficulties=("easy", "medium"),
+                                     camera=cam))
+    try:
+        env.reset(seed=0)
+        follower, n, t0 = follower_for(env), 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            _, _, term, trunc, _ = env.step(follower.act(env.pose))
+            n += 1
+            if term or trunc:
+                env.reset()
+                follower = follower_for(env)
+        rate = n / (time.perf_counter() - t0)
+    finally:
+        env.close()
+    render = _render_only(1, cam, min(seconds, 10.0))
+    return {"num_envs": 1, "views": cam.views, "size": size, "scenes": scenes,
+            "env_steps_per_s": rate, "render_only_steps_per_s": render, "ratio": rate / render}
+
+
+def run(args) -> dict:
+    cuda = args.device == "cuda" or (args.device == "auto" and torch.cuda.is_available())
+    head = {"date": _dt.date.today().isoformat(),
+            "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs",
+            "device": torch.cuda.get_device_name() if cuda else "cpu",
+            "gl_backend": gl.select_backend()}
+    if args.config:  # one config, as given
+        configs = [args.config] if isinstance(args.config, str) else list(args.config)
+        result = {**head, **measure(configs, args.reachability_checkpoint, args.updates,
+                                    args.seconds, cuda)}
+        r = result
+        table = [("device / GL", f"{r['device']} / {r['gl_backend']}"),
+                 ("config", f"{' + '.join(configs)} ({r['num_envs']} envs x "
+                            f"{r['rollout_steps']} steps, {r['backbone']}, {r['views']} x "
+                            f"{r['size']}^2, memory={r['memory']})"),
+                 ("training env steps/s", f"{r['env_steps_per_s']:.1f}"),
+                 ("render-only steps/s (same envs and size)",
+                  f"{r['render_only_steps_per_s']:.1f}"),
+                 ("ratio to render-only", f"{r['ratio']:.2f}"),
+                 ("env-only steps/s (floor)", f"{r['env_only_steps_per_s']:.1f}"),
+                 ("share: simulation", f"{r['sim_share']:.2f}"),
+                 ("share: acting (policy + memory)", f"{r['forward_share']:.2f}"),
+                 ("share: PPO update", f"{r['update_share']:.2f}"),
+                 ("bottleneck", r["bottleneck"])]
+        report(table, result, args.json)
+        return result
+    names = args.only or list(SUITE)
+    updates, seconds = (1, 0.5) if args.tiny else (args.updates, args.seconds)
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        reach = args.reachability_checkpoint or stage1_checkpoint(Path(tmp) / "stage1.ckpt")
+        for name in names:
+            if SUITE[name] is None:
+                results[name] = measure_expert(2.0 if args.tiny else 4 * seconds,
+                                               size=32 if args.tiny else 64)
+                continue
+            extra = {"model": {"encoder_checkpoint": reach}} if name == "frozen_encoder" else {}
+            results[name] = measure(SUITE[name], reach, updates, seconds, cuda,
+                                    _merge(TINY, extra) if args.tiny else extra)
+    result = {**head, "tiny": bool(args.tiny), "configs": results}
+    table = [("device / GL", f"{head['device']} / {head['gl_backend']}")] + [
+        (name, f"{r['env_steps_per_s']:.1f} env steps/s vs {r['render_only_steps_per_s']:.1f} "
+               f"render-only ({r['num_envs']} env(s), {r['views']} x {r['size']}^2): ratio "
+               f"{r['ratio']:.2f}") for name, r in results.items()]
     report(table, result, args.json)
     return result
