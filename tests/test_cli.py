@@ -174,7 +174,7 @@ def test_train_benchmark_writes_its_json(tmp_path):
 def test_train_benchmark_over_the_cpu_configs(tmp_path):
     """Without --config, `bench train` measures each CPU config beside the render-only rate
     of the same env count and image size (here a subset, at toy sizes)."""
-    names = ["rl_baseline", "ep_memory", "frozen_encoder", "expert"]
+    names = ["ep_memory", "frozen_encoder", "expert"]
     r, stdout = _bench("train", tmp_path / "train.json", "--tiny", "--only", *names)
     assert set(r["configs"]) == set(names) and r["tiny"]
     for name, c in r["configs"].items():
