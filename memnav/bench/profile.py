@@ -84,8 +84,12 @@ def _train(configs: list[str], updates: int, cull: bool, reach: str | None) -> N
     module = load_module(configs, reach)
     if not cull:
         make = module.env_config
-        module.env_config = lambda: (lambda c: replace(c, camera=replace(c.camera, cull=False)))(
-            make())
+
+        def unculled():
+            config = make()
+            return replace(config, camera=replace(config.camera, cull=False))
+
+        module.env_config = unculled
     p = module.ppo
     L.Trainer(accelerator="cpu", devices=1, logger=False, enable_checkpointing=False,
               enable_progress_bar=False, enable_model_summary=False,

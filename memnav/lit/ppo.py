@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import random
 import time
-from collections import deque
 from dataclasses import asdict
 
 import lightning as L
@@ -34,7 +33,7 @@ from memnav.envs.vector import make_vector_env
 from memnav.lit.callbacks import CheckpointOnSigterm
 from memnav.lit.options import EvalConfig, PPOConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
-from memnav.lit.rollout import EPISODE_METRICS, Collector, RolloutBuffer, RolloutShape
+from memnav.lit.rollout import Collector, RolloutBuffer, RolloutShape, new_stats
 from memnav.models.agent import AgentConfig, MemoryAgent
 
 
@@ -78,23 +77,13 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         self.automatic_optimization = False
         self.agent = MemoryAgent(self.agent_config)
         self.env_steps = 0
+        self.stats = new_stats()
+        """Rolling episode metrics (last 100 episodes) of the training envs."""
         self._envs = self._collector = self._buffer = None
-        self._restored: dict | None = None
 
     @property
     def policy(self):
         return self.agent.policy
-
-    @property
-    def stats(self) -> dict:
-        """Rolling episode metrics (last 100 episodes) of the training envs."""
-        return self._collector.stats if self._collector is not None else self._restored_stats()
-
-    def _restored_stats(self) -> dict:
-        out = {k: deque(maxlen=100) for k in (*EPISODE_METRICS, "episode_length")}
-        for k, v in (self._restored or {}).items():
-            out[k].extend(v)
-        return out
 
     # ------------------------------------------------------------------ environments
 
@@ -114,9 +103,8 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
                                      step_timeout=w.env_step_timeout,
                                      max_restarts=w.max_env_restarts)
         self._collector = Collector(self.agent, self._envs, self.ppo.gamma,
-                                    aux=self.ppo.aux_coef > 0, seed=1000 * rank)
-        for k, v in (self._restored or {}).items():
-            self._collector.stats[k].extend(v)
+                                    aux=self.ppo.aux_coef > 0, seed=1000 * rank,
+                                    stats=self.stats)
         self._buffer = RolloutBuffer(RolloutShape.of(self.agent, self.ppo.rollout_steps, n,
                                                      aux=self.ppo.aux_coef > 0), self.device)
 
@@ -257,7 +245,8 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         if not extra:
             return
         self.env_steps = int(extra["env_steps"])
-        self._restored = {k: list(v) for k, v in extra["stats"].items()}
+        for k, values in extra["stats"].items():
+            self.stats[k].extend(values)
         torch.set_rng_state(extra["rng"]["torch"])
         name, keys, pos, has_gauss, cached = extra["rng"]["numpy"]
         np.random.set_state((name, np.asarray(keys, np.uint32), pos, has_gauss, cached))

@@ -27,6 +27,11 @@ from memnav.models.agent import AUX_OUTPUTS, ActResult, MemoryAgent
 EPISODE_METRICS = ("success", "spl", "soft_spl", "distance_to_goal")
 
 
+def new_stats() -> dict[str, deque]:
+    """Rolling metrics of the last 100 finished episodes, and their lengths."""
+    return {k: deque(maxlen=100) for k in (*EPISODE_METRICS, "episode_length")}
+
+
 @dataclass(frozen=True)
 class RolloutShape:
     """What one rollout stores, beyond the ``(T, N)`` steps."""
@@ -53,7 +58,8 @@ class RolloutShape:
         c, p = agent.config, agent.policy.config
         memory = None
         if c.memory != "none":
-            memory = (agent.begin(1).memory.slots, agent.reach.embed_dim)
+            m = c.memory_config()
+            memory = (m.episodic_capacity + m.long_term_capacity, agent.reach.embed_dim)
         return cls(steps, envs, (c.views, c.size, c.size, 3), (p.lstm_layers, p.hidden), memory,
                    c.goal_reachability, AUX_OUTPUTS if aux else 0,
                    (c.views, agent.policy.encoder.out_dim) if agent.caches_features else None)
@@ -120,10 +126,11 @@ class Collector:
         aux: also store the auxiliary labels (needs the envs' ``goal_direction_info``).
         seed: of the envs' first reset.
         generator: of the action sampling (None: torch's global generator).
+        stats: where finished episodes' metrics go (``new_stats()``; None: a fresh one).
     """
 
     def __init__(self, agent: MemoryAgent, envs, gamma: float, aux: bool = False, seed: int = 0,
-                 generator: torch.Generator | None = None):
+                 generator: torch.Generator | None = None, stats: dict | None = None):
         self.agent, self.envs, self.gamma, self.aux = agent, envs, gamma, aux
         self.generator = generator
         self.device = agent.device
@@ -135,7 +142,7 @@ class Collector:
         agent.observe(self.acting, self.obs["rgb"], torch.ones(n, dtype=torch.bool),
                       list(info["scene_id"]))
         self.aux_target = self._aux_target(info)
-        self.stats = {k: deque(maxlen=100) for k in (*EPISODE_METRICS, "episode_length")}
+        self.stats = new_stats() if stats is None else stats
         self.episode_length = np.zeros(n, int)
         self.sim_seconds = 0.0
         """Time spent waiting for the envs in the last ``collect``."""

@@ -285,6 +285,16 @@ class MemoryAgent(nn.Module):
         (evaluation: no augmentation, every network in eval mode) always."""
         return self.caches_features or not self.training
 
+    def _inputs(self, s: AgentState, obs: dict[str, torch.Tensor]):
+        """What the policy reads at the current observations of ``s``'s envs: (memory
+        contents, R(x_t, goal), rgb, goal, features), from the goal caches where they are
+        valid (``_uses_cached_features``)."""
+        rgb, goal = obs["rgb"].to(self.device), obs["goal"].to(self.device)
+        memory = None if s.memory is None else s.memory.contents()
+        score = self.goal_score(rgb, goal, s.goal_caches.embedding)
+        caches = s.goal_caches if self._uses_cached_features() else None
+        return (memory, score, *self.policy_inputs(rgb, goal, caches))
+
     @torch.no_grad()
     def act(self, s: AgentState, obs: dict[str, torch.Tensor], greedy: bool = False,
             generator: torch.Generator | None = None) -> ActResult:
@@ -292,11 +302,7 @@ class MemoryAgent(nn.Module):
         ``(N, V, H, W, 3)``), sampled (with ``generator``, else torch's global one) or the most
         likely (``greedy``). Advances the LSTM state; the next step's previous action is this
         one."""
-        rgb, goal = obs["rgb"].to(self.device), obs["goal"].to(self.device)
-        memory = None if s.memory is None else s.memory.contents()
-        score = self.goal_score(rgb, goal, s.goal_caches.embedding)
-        caches = s.goal_caches if self._uses_cached_features() else None
-        x, g, feats = self.policy_inputs(rgb, goal, caches)
+        memory, score, x, g, feats = self._inputs(s, obs)
         prev, not_done = s.prev_action, s.not_done
         logits, values, state, weights = self.policy(x, g, prev, s.state, not_done, memory,
                                                      score, features=feats)
@@ -331,15 +337,11 @@ class MemoryAgent(nn.Module):
                                       memory, score, features=feats)
         return values
 
+    @torch.no_grad()
     def value(self, s: AgentState, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """V of the current observations (the bootstrap after a rollout's last step), without
         advancing the state."""
-        with torch.no_grad():
-            rgb, goal = obs["rgb"].to(self.device), obs["goal"].to(self.device)
-            memory = None if s.memory is None else s.memory.contents()
-            score = self.goal_score(rgb, goal, s.goal_caches.embedding)
-            caches = s.goal_caches if self._uses_cached_features() else None
-            x, g, feats = self.policy_inputs(rgb, goal, caches)
-            _, values, _, _ = self.policy(x, g, s.prev_action, s.state, s.not_done, memory,
-                                          score, features=feats)
-            return values
+        memory, score, x, g, feats = self._inputs(s, obs)
+        _, values, _, _ = self.policy(x, g, s.prev_action, s.state, s.not_done, memory, score,
+                                      features=feats)
+        return values

@@ -151,8 +151,3 @@ class NoveltyMemory:
         kind = torch.cat([torch.full_like(v, k, dtype=torch.long)
                           for k, (_, v) in enumerate(parts)], 1)
         return data, valid, kind
-
-    @property
-    def slots(self) -> int:
-        """Slots the policy attends to (episodic + long-term)."""
-        return sum(buf.capacity for buf in self._buffers())
