@@ -11,7 +11,7 @@ from memnav.lit.ppo import PPOModule
 class Dump(L.Callback):
     def on_train_end(self, trainer, module):
         flat = torch.cat([p.detach().flatten() for p in module.policy.parameters()])
-        scenes = sorted(set(module._collector.acting.scenes))
+        scenes = sorted({s for g in module._collector.groups for s in g.acting.scenes})
         torch.save({"params": flat, "env_steps": module.env_steps, "scenes": scenes},
                    f"{sys.argv[1]}/rank{trainer.global_rank}.pt")
 

@@ -384,20 +384,24 @@ def test_cli_trainer_writes_checkpoints_atomically(tmp_path):
 
 
 def test_killed_env_worker_is_restarted_and_training_goes_on():
+    """A killed worker restarts its group (the other group's episodes go on); the next crash
+    past ``max_env_restarts`` is an error naming the worker by its index over all groups."""
     import os
     import signal
 
     torch.manual_seed(0)
     m = PPOModule(**tiny(model=dict(augment=False),
-                         workers=dict(vector_context=None, max_env_restarts=1)))
+                         workers=dict(vector_context=None, max_env_restarts=1, env_groups=2)))
     m.collect()
-    os.kill(m._envs.env.processes[1].pid, signal.SIGKILL)
-    ro = m.collect()  # the first step meets the dead worker: all envs restart
-    assert m._envs.restarts == 1
-    assert ro.dones[0].all() and (ro.rewards[0] == 0).all()
-    assert (ro.not_done[1] == 0).all()  # the LSTM starts over after the restart
-    os.kill(m._envs.env.processes[0].pid, signal.SIGKILL)
-    with pytest.raises(EnvWorkerError, match=r"worker 0 exited with code -9 during step in "
+    first, second = m._envs
+    os.kill(second.env.processes[0].pid, signal.SIGKILL)  # worker 1
+    ro = m.collect()  # the first step meets the dead worker: its group restarts
+    assert (second.restarts, first.restarts) == (1, 0)
+    assert ro.dones[0, 1] == 1 and ro.rewards[0, 1] == 0
+    assert ro.not_done[1, 1] == 0  # the LSTM starts over after the restart
+    assert ro.not_done[1:, 0].sum() > 0  # worker 0's episodes went on
+    os.kill(second.env.processes[0].pid, signal.SIGKILL)
+    with pytest.raises(EnvWorkerError, match=r"worker 1 exited with code -9 during step in "
                                              r"scene house_\d+, episode \S+"):
         m.collect()
     m.teardown("fit")

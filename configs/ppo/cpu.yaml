@@ -63,6 +63,9 @@ model:
       vector_context: null
       env_step_timeout: 300.0
       max_env_restarts: 3
+      env_groups: 2  # two groups stepped in turn: the policy acts for one while the other renders
+      torch_threads: 1  # the thread grid of docs/benchmarks.md (2-core machine)
+      render_threads: 0  # LP_NUM_THREADS of the workers: llvmpipe rasterises on each worker's thread
     evaluation:  # test/validate: 4 held-out houses x 12 consecutive episodes, 3 per bin
       scenes: 4
       episodes_per_scene: 12

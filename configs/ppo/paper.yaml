@@ -60,6 +60,9 @@ model:
       vector_context: null
       env_step_timeout: 300.0
       max_env_restarts: 3
+      env_groups: 2  # two groups stepped in turn: the policy acts for one while the other renders
+      torch_threads: null  # torch's default on a GPU node
+      render_threads: null  # Mesa's default (no effect with EGL on a GPU)
     evaluation:  # test: 100 consecutive episodes per house (the long-term memory persists over them)
       scenes: null
       episodes_per_scene: 100

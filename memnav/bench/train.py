@@ -85,7 +85,7 @@ SUITE = {
     "ep_memory": [BASE, "configs/ppo/variants/ep_memory.yaml"],
     "lt_memory": [BASE, "configs/ppo/variants/lt_memory.yaml"],
     "frozen_encoder": [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml"],
-    "expert": None,  # the shortest-path expert in one env process (collection for imitation)
+    "expert": None,  # the shortest-path expert in the vector env workers (imitation data)
 }
 """The CPU configs ``bench train`` measures when no ``--config`` is given."""
 TINY = {"model": {"size": 32}, "ppo": {"num_envs": 2, "rollout_steps": 8},
@@ -143,31 +143,45 @@ def measure(configs: list[str], reach: str | None, updates: int, seconds: float,
             "bottleneck": max(shares, key=shares.get).removesuffix("_share")}
 
 
-def measure_expert(seconds: float, size: int = 64, scenes: int = 4) -> dict:
-    """The shortest-path expert stepping one env process (the imitation stage's collection:
-    goal panoramas, geodesic fields and house loads included) for ``seconds``, against one
-    process rendering at the same size."""
-    from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
-    from memnav.envs.oracle import follower_for
+def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: int = 2,
+                   episodes_per_scene: int = 50) -> dict:
+    """The shortest-path expert stepping ``num_envs`` vector-env workers for ``seconds``: the
+    imitation stage's collection (the label is ``info["expert_action"]``, computed in the
+    workers; goal panoramas, geodesic fields and house loads included), against as many
+    processes rendering at the same size. The default workload is the imitation data of issue
+    16's first try: easy and medium episodes, 50 per house, over 24 train houses."""
+    from memnav.envs.imagenav import ImageNavConfig
+    from memnav.envs.vector import make_env_groups
 
     cam = CameraConfig(views=4, height=size, width=size)
-    env = ImageNavEnv(ImageNavConfig(scenes=tuple(SceneSplits().scene_ids("train")[:scenes]),
-                                     episodes_per_scene=10, difficulties=("easy", "medium"),
-                                     camera=cam))
+    config = ImageNavConfig(scenes=tuple(SceneSplits().scene_ids("train")[:scenes]),
+                            episodes_per_scene=episodes_per_scene,
+                            difficulties=("easy", "medium"), camera=cam, expert_action=True)
+    # one group per worker: with the expert acting in the workers nothing needs the envs in
+    # lockstep, and a worker starting an episode or loading a house holds up no other
+    groups = make_env_groups(num_envs, num_envs, config,
+                             context="spawn" if gl.has_context_here() else None)
     try:
-        env.reset(seed=0)
-        follower, n, t0 = follower_for(env), 0, time.perf_counter()
+        infos = [g.reset(seed=k)[1] for k, g in enumerate(groups)]
+        for _ in range(5):  # warm-up: contexts and first houses are built
+            infos = [g.step(i["expert_action"])[-1] for g, i in zip(groups, infos)]
+        for g, i in zip(groups, infos):
+            g.step_async(i["expert_action"])
+        n, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            _, _, term, trunc, _ = env.step(follower.act(env.pose))
-            n += 1
-            if term or trunc:
-                env.reset()
-                follower = follower_for(env)
+            for k, g in enumerate(groups):  # round robin: each worker is waited on in turn
+                infos[k] = g.step_wait()[-1]
+                g.step_async(infos[k]["expert_action"])
+                n += 1
         rate = n / (time.perf_counter() - t0)
+        for g in groups:
+            g.step_wait()
     finally:
-        env.close()
-    render = _render_only(1, cam, min(seconds, 10.0))
-    return {"num_envs": 1, "views": cam.views, "size": size, "scenes": scenes,
+        for g in groups:
+            g.close()
+    render = _render_only(num_envs, cam, min(seconds, 10.0))
+    return {"num_envs": num_envs, "views": cam.views, "size": size, "scenes": scenes,
+            "episodes_per_scene": episodes_per_scene,
             "env_steps_per_s": rate, "render_only_steps_per_s": render, "ratio": rate / render}
 
 

@@ -62,6 +62,13 @@ class ImageNavConfig:
     """Add ``info["goal_cos"]``, ``info["goal_sin"]``: the direction of the shortest path
     (the oracle's next waypoint) relative to the agent's heading. Privileged: for auxiliary
     losses at training time, never for the policy's input."""
+    expert_action: bool = False
+    """Add ``info["expert_action"]``: the shortest-path follower's next action from the
+    returned observation's state (``memnav.envs.oracle``). Privileged: the label of imitation
+    and DAgger, collected in the env workers; never the policy's input."""
+    scene_cache: int = 2
+    """Built scenes an env keeps (least recently used dropped): returning to one skips its
+    build. Memory grows by one MuJoCo model per scene kept."""
     render_observations: bool = True
     """False serves black frames: for oracles and task-logic benchmarks that ignore pixels."""
     shuffle_scenes: bool = True
@@ -114,6 +121,7 @@ class ImageNavEnv(gym.Env):
         self.render_mode = render_mode
         self._renderer: PanoramaRenderer | None = None  # created on first reset: no GL here
         self._scene: Scene | None = None
+        self._built: dict[str, Scene] = {}  # scene_cache, least recently used first
         self._file_episodes: dict[str, list[Episode]] | None = None
         if self.config.episodes_file:
             eps = load_episodes(self.config.episodes_file)
@@ -167,10 +175,15 @@ class ImageNavEnv(gym.Env):
 
     def _load_scene(self, scene_id: str) -> Scene:
         if self._scene is None or self._scene.scene_id != scene_id:
+            cached = self._built.pop(scene_id, None)
             try:
-                self._scene = Scene.load(scene_id, self.config.grid, self.config.motion)
+                self._scene = cached or Scene.load(scene_id, self.config.grid,
+                                                   self.config.motion)
             except (ValueError, OSError) as e:
                 raise ValueError(f"scene {scene_id!r}: {e}") from e
+            self._built[scene_id] = self._scene  # most recently used last
+            while len(self._built) > max(1, self.config.scene_cache):
+                self._built.pop(next(iter(self._built)))
             if self._renderer is not None:
                 self._renderer.set_model(self._scene.model, self._scene.data, self._scene.spec)
         if self._renderer is None and self.config.render_observations:
@@ -216,7 +229,7 @@ class ImageNavEnv(gym.Env):
         self._done = False
         self._goal_obs = self._panorama(Pose(*ep.goal))
         self._follower = None
-        if self.config.goal_direction_info:
+        if self.config.goal_direction_info or self.config.expert_action:
             self._follower = follower_for(self)
 
     def step(self, action):
@@ -288,10 +301,12 @@ class ImageNavEnv(gym.Env):
             "difficulty": ep.difficulty,
             "pose": (self.pose.x, self.pose.y, self.pose.yaw),
             **self._goal_direction(),
+            **({"expert_action": self._follower.act(self.pose)} if self.config.expert_action
+               else {}),
         }
 
     def _goal_direction(self) -> dict[str, float]:
-        if self._follower is None:
+        if not self.config.goal_direction_info:
             return {}
         p, grid = self.pose, self._scene.grid
         tx, ty = self._follower.target(p.x, p.y)

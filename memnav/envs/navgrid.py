@@ -192,6 +192,16 @@ class NavGrid:
         i, j = self.to_cell(x, y)
         return self.inside(i, j) and bool(self.island[i, j])
 
+    def navigable(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``is_navigable`` over arrays of points (bool, their shape)."""
+        j = np.floor((np.asarray(x) - self.origin[0]) / self.res).astype(int)
+        i = np.floor((np.asarray(y) - self.origin[1]) / self.res).astype(int)
+        h, w = self.island.shape
+        ok = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+        out = np.zeros(ok.shape, bool)
+        out[ok] = self.island[i[ok], j[ok]]
+        return out
+
     # ------------------------------------------------------------------ geodesics
 
     def distance_field(self, x: float, y: float) -> np.ma.MaskedArray:

@@ -62,8 +62,8 @@ class ShortestPathFollower:
 
     def _visible(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         n = max(2, int(math.dist(a, b) / (0.5 * self.grid.res)) + 1)
-        return all(self.grid.is_navigable(a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t)
-                   for t in np.linspace(0.0, 1.0, n))
+        t = np.linspace(0.0, 1.0, n)
+        return bool(self.grid.navigable(a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t).all())
 
     def act(self, pose: Pose) -> int:
         i, j = self.grid.to_cell(pose.x, pose.y)

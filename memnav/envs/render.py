@@ -20,6 +20,7 @@ import ctypes
 import math
 import os
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -135,6 +136,7 @@ class PanoramaRenderer:
         self._buffer = np.empty((c.height, c.views * c.width, 3), np.uint8)
         self._rects = [mujoco.MjrRect(i * c.width, 0, c.width, c.height) for i in range(c.views)]
         self._full = mujoco.MjrRect(0, 0, c.views * c.width, c.height)
+        self._door_cache: list[tuple[HouseSpec, Any]] = []
         self._set_model(model, data, spec)
 
     # ------------------------------------------------------------------ lifecycle
@@ -145,7 +147,7 @@ class PanoramaRenderer:
         self.model = model
         self.spec = spec if c.cull else None
         self._table: _GeomTable | None = None  # set when the scene is filled
-        self._through = visible_through_doors(spec) if self.spec is not None else None
+        self._through = self._doors_of(spec) if self.spec is not None else None
         self._geom_room = geom_rooms(model, spec) if self.spec is not None else None
         if self.spec is not None:  # door openings as spheres, for the per-view frustum test
             d = spec.doors
@@ -159,6 +161,17 @@ class PanoramaRenderer:
         self.scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 64)
         self.option = mujoco.MjvOption()
         self._scene_ready = False
+
+    def _doors_of(self, spec: HouseSpec):
+        """``visible_through_doors(spec)`` (~0.15 s), kept for the last few houses: an env
+        that returns to a house it holds built skips it (the spec is held, so ids are unique)."""
+        for k, (held, through) in enumerate(self._door_cache):
+            if held is spec:
+                self._door_cache.append(self._door_cache.pop(k))
+                return through
+        through = visible_through_doors(spec)
+        self._door_cache = (self._door_cache + [(spec, through)])[-4:]
+        return through
 
     def set_model(self, model: mujoco.MjModel, data: mujoco.MjData | None = None,
                   spec: HouseSpec | None = None) -> None:
@@ -179,7 +192,7 @@ class PanoramaRenderer:
             self.gl_renderer = gl.renderer_string()
             gl.log.info("rendering with MUJOCO_GL=%s on %s", self._backend, self.gl_renderer)
         else:
-            self._ctx.make_current()
+            gl.make_current(self._ctx)
         if self._con is None:
             self._con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
@@ -187,7 +200,7 @@ class PanoramaRenderer:
 
     def _free_mjr(self) -> None:
         if self._con is not None and self._pid == os.getpid():
-            self._ctx.make_current()
+            gl.make_current(self._ctx)
             self._con.free()
         self._con = None
 
@@ -195,7 +208,7 @@ class PanoramaRenderer:
         """Frees the MuJoCo render context and the GL context (idempotent)."""
         if self._ctx is not None and self._pid == os.getpid():
             self._free_mjr()
-            self._ctx.free()
+            gl.free_context(self._ctx)
         self._ctx, self._con = None, None
 
     def __enter__(self) -> "PanoramaRenderer":

@@ -57,6 +57,34 @@ def make_vector_env(num_envs: int, config: ImageNavConfig | None = None,
     while ``max_restarts`` allows.
     """
     configs = worker_configs(config or ImageNavConfig(), num_envs, rank, world_size)
+    return _vector_env(configs, context, shared_memory, asynchronous, step_timeout,
+                       max_restarts)
+
+
+def make_env_groups(num_envs: int, groups: int, config: ImageNavConfig | None = None,
+                    **kwargs) -> list[gym.vector.VectorEnv]:
+    """The ``num_envs`` workers of ``make_vector_env`` (same configs, same ``kwargs``) split
+    into ``groups`` vector envs of consecutive workers, stepped on their own: group ``g``
+    holds workers ``g * num_envs // groups`` onwards, so seeding group ``g``'s reset with
+    ``seed + first worker`` reproduces the single vector env's streams exactly."""
+    if groups < 1 or num_envs % groups:
+        raise ValueError(f"groups: {groups} must be >= 1 and divide num_envs={num_envs}")
+    rank, world = kwargs.pop("rank", 0), kwargs.pop("world_size", 1)
+    configs = worker_configs(config or ImageNavConfig(), num_envs, rank, world)
+    k = num_envs // groups
+    opts = dict(context=None, shared_memory=True, asynchronous=True, step_timeout=300.0,
+                max_restarts=0)
+    unknown = set(kwargs) - set(opts)
+    if unknown:
+        raise TypeError(f"make_env_groups: unknown argument(s) {sorted(unknown)}")
+    opts.update(kwargs)
+    return [_vector_env(configs[g * k:(g + 1) * k], first_worker=g * k, **opts)
+            for g in range(groups)]
+
+
+def _vector_env(configs: list[ImageNavConfig], context: str | None, shared_memory: bool,
+                asynchronous: bool, step_timeout: float, max_restarts: int,
+                first_worker: int = 0) -> gym.vector.VectorEnv:
     fns = [_Make(c) for c in configs]
     mode = gym.vector.AutoresetMode.SAME_STEP
     if not asynchronous:
@@ -64,4 +92,4 @@ def make_vector_env(num_envs: int, config: ImageNavConfig | None = None,
     return SupervisedVectorEnv(
         lambda: gym.vector.AsyncVectorEnv(fns, shared_memory=shared_memory, context=context,
                                           autoreset_mode=mode),
-        step_timeout=step_timeout, max_restarts=max_restarts)
+        step_timeout=step_timeout, max_restarts=max_restarts, first_worker=first_worker)

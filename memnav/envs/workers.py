@@ -42,15 +42,18 @@ class SupervisedVectorEnv(gym.vector.VectorWrapper):
         step_timeout: seconds a reset/step may take before the workers count as hung
             (a scene switch builds a house: allow for it).
         max_restarts: rebuilds allowed over this wrapper's life; 0 reports the first crash.
+        first_worker: the index errors give the first env (one group of several: its offset).
     """
 
     def __init__(self, factory: Callable[[], gym.vector.AsyncVectorEnv],
-                 step_timeout: float = 300.0, max_restarts: int = 0):
+                 step_timeout: float = 300.0, max_restarts: int = 0, first_worker: int = 0):
         super().__init__(factory())
         self.factory, self.step_timeout, self.max_restarts = factory, step_timeout, max_restarts
+        self.first_worker = first_worker
         self.restarts = 0
         self._seed = 0
         self._broken = False
+        self._pending: EnvWorkerError | None = None  # a failure while sending a step
         self.current: list[tuple[str | None, str | None]] = [(None, None)] * self.num_envs
         """(scene_id, episode_id) each worker is running, from the latest infos."""
 
@@ -63,20 +66,49 @@ class SupervisedVectorEnv(gym.vector.VectorWrapper):
         return obs, info
 
     def step(self, actions):
+        self.step_async(actions)
+        return self.step_wait()
+
+    def step_async(self, actions) -> None:
+        """Sends ``actions`` and returns at once: this process can work (act for another
+        group of envs) while these render; ``step_wait`` collects the result."""
         try:
-            out = self._call("step", actions)
+            self._send("step", actions)
+        except EnvWorkerError as err:
+            self._pending = err
+        else:
+            self._pending = None
+
+    def step_wait(self):
+        """The result of the last ``step_async`` (a restart's, if a worker failed)."""
+        try:
+            if self._pending is not None:
+                raise self._pending
+            out = self._receive("step")
         except EnvWorkerError as err:
             if self.restarts >= self.max_restarts:
                 raise
             return self._restart(err)
+        finally:
+            self._pending = None
         self._track(out[-1])
         return out
 
     def _call(self, name: str, *args, **kwargs):
+        self._send(name, *args, **kwargs)
+        return self._receive(name)
+
+    def _send(self, name: str, *args, **kwargs) -> None:
+        self._guard(name, lambda: getattr(self.env, f"{name}_async")(*args, **kwargs))
+
+    def _receive(self, name: str):
+        return self._guard(name, lambda: getattr(self.env, f"{name}_wait")(
+            timeout=self.step_timeout))
+
+    def _guard(self, name: str, fn):
         env: gym.vector.AsyncVectorEnv = self.env
         try:
-            getattr(env, f"{name}_async")(*args, **kwargs)
-            return getattr(env, f"{name}_wait")(timeout=self.step_timeout)
+            return fn()
         except (EOFError, BrokenPipeError, ConnectionError, multiprocessing.TimeoutError) as e:
             cause = e
         except Exception as e:  # a worker's own exception, re-raised by gymnasium
@@ -89,6 +121,11 @@ class SupervisedVectorEnv(gym.vector.VectorWrapper):
         raise self._error(name, cause) from cause
 
     def close(self, **kwargs) -> None:
+        if not self._broken and self.env._state != AsyncState.DEFAULT:
+            try:  # a step in flight (another group failed first): collect it, quietly
+                self.env.step_wait(timeout=self.step_timeout)
+            except Exception:
+                self._broken = True
         if self._broken:
             kwargs["terminate"] = True  # some workers are dead or stuck: do not wait on them
         self.env.close(**kwargs)
@@ -134,8 +171,9 @@ class SupervisedVectorEnv(gym.vector.VectorWrapper):
         code = env.processes[i].exitcode
         how = (f"raised {type(cause).__name__}: {cause}" if raised else
                f"exited with code {code}" if code is not None else f"failed: {cause!r}")
-        return EnvWorkerError(f"env worker {i} {how} during {call} in scene {scene}, episode "
-                              f"{episode}", i, scene, episode, code)
+        w = self.first_worker + i
+        return EnvWorkerError(f"env worker {w} {how} during {call} in scene {scene}, episode "
+                              f"{episode}", w, scene, episode, code)
 
     # ------------------------------------------------------------------ restart
 

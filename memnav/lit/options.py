@@ -108,6 +108,24 @@ class WorkerConfig:
     max_env_restarts: int = 3
     """Rebuilds of crashed env workers before the run stops with an error naming the scene
     and episode."""
+    env_groups: int = 2
+    """Groups the envs are split into and stepped in turn, so the policy acts for one while
+    the others render (1: the sequential sampler). Must divide ``ppo.num_envs``."""
+    torch_threads: int | None = 1
+    """``torch.set_num_threads`` of the trainer process (None: torch's default, one per
+    core). One leaves the other cores to the renderers (measured: docs/benchmarks.md)."""
+    render_threads: int | None = 0
+    """``LP_NUM_THREADS`` of the env workers: llvmpipe's rasteriser threads per worker (0:
+    it rasterises on the worker's own thread; None: Mesa's default, one per core). No effect
+    on GPU rendering."""
+
+    def __post_init__(self):
+        if self.env_groups < 1:
+            raise ValueError(f"workers.env_groups: must be >= 1, got {self.env_groups}")
+        for name in ("torch_threads", "render_threads"):
+            v = getattr(self, name)
+            if v is not None and v < (1 if name == "torch_threads" else 0):
+                raise ValueError(f"workers.{name}: got {v}")
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ fraction and ``approx_kl`` (CleanRL's ``(ratio - 1) - log ratio``).
 from __future__ import annotations
 
 import math
+import os
 import random
 import time
 from dataclasses import asdict
@@ -29,7 +30,7 @@ from torch.utils.data import DataLoader, IterableDataset
 from memnav.envs import gl
 from memnav.envs.imagenav import ImageNavConfig
 from memnav.envs.render import CameraConfig
-from memnav.envs.vector import make_vector_env
+from memnav.envs.vector import make_env_groups
 from memnav.lit.callbacks import CheckpointOnSigterm
 from memnav.lit.options import EvalConfig, PPOConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
@@ -66,6 +67,9 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         self.task = coerce(TaskConfig, task)
         self.workers = coerce(WorkerConfig, workers)
         self.evaluation = coerce(EvalConfig, evaluation)
+        if self.ppo.num_envs % self.workers.env_groups:
+            raise ValueError(f"workers.env_groups={self.workers.env_groups} must divide "
+                             f"ppo.num_envs={self.ppo.num_envs}")
         if (self.ppo.aux_coef > 0) != self.agent_config.aux_head:
             raise ValueError("ppo.aux_coef > 0 and model.aux_head go together (the loss and the "
                              f"head it trains): got aux_coef={self.ppo.aux_coef}, "
@@ -98,8 +102,13 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         context = None if w.vector_context == "sync" else w.vector_context
         if context is None and gl.has_context_here():
             context = "spawn"  # forking after this process rendered would hang the workers
-        self._envs = make_vector_env(n, self.env_config(), rank=rank, world_size=world,
-                                     context=context, asynchronous=w.vector_context != "sync",
+        if w.torch_threads is not None:
+            torch.set_num_threads(w.torch_threads)
+        if w.render_threads is not None:  # read by Mesa when a worker makes its context
+            os.environ["LP_NUM_THREADS"] = str(w.render_threads)
+        self._envs = make_env_groups(n, w.env_groups, self.env_config(), rank=rank,
+                                     world_size=world, context=context,
+                                     asynchronous=w.vector_context != "sync",
                                      step_timeout=w.env_step_timeout,
                                      max_restarts=w.max_env_restarts)
         self._collector = Collector(self.agent, self._envs, self.ppo.gamma,
@@ -110,7 +119,8 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
 
     def teardown(self, stage: str) -> None:
         if self._envs is not None:
-            self._envs.close()
+            for envs in self._envs:
+                envs.close()
             self._envs = None
 
     def train_dataloader(self):

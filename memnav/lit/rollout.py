@@ -95,20 +95,22 @@ class RolloutBuffer:
             self.goal_feats = torch.zeros_like(self.obs_feats)
 
     def add(self, t: int, obs: dict[str, torch.Tensor], step: ActResult,
-            aux_target: torch.Tensor | None = None) -> None:
-        """Step ``t``'s observations and what the agent did with them."""
-        self.rgb[t], self.goal[t] = obs["rgb"], obs["goal"]
-        self.prev_action[t], self.not_done[t] = step.prev_action, step.not_done
-        self.actions[t], self.logprobs[t], self.values[t] = step.actions, step.log_probs, step.values
+            aux_target: torch.Tensor | None = None, envs: slice = slice(None)) -> None:
+        """Step ``t``'s observations and what the agent did with them, for the columns
+        ``envs`` (one group of envs; all by default)."""
+        c = (t, envs)
+        self.rgb[c], self.goal[c] = obs["rgb"], obs["goal"]
+        self.prev_action[c], self.not_done[c] = step.prev_action, step.not_done
+        self.actions[c], self.logprobs[c], self.values[c] = step.actions, step.log_probs, step.values
         if self.memory is not None:
             for buf, m in zip(self.memory, step.memory):
-                buf[t] = m
+                buf[c] = m
         if self.goal_score is not None:
-            self.goal_score[t] = step.goal_score
+            self.goal_score[c] = step.goal_score
         if self.aux_target is not None:
-            self.aux_target[t] = aux_target
+            self.aux_target[c] = aux_target
         if self.obs_feats is not None:
-            self.obs_feats[t], self.goal_feats[t] = step.features
+            self.obs_feats[c], self.goal_feats[c] = step.features
 
     def compute_returns_and_advantage(self, gamma: float, lam: float
                                       ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -116,36 +118,82 @@ class RolloutBuffer:
         return gae(self.rewards, self.values, self.dones, self.last_value, gamma, lam)
 
 
+class _Group:
+    """One vector env of a ``Collector``: its columns of the rollout, acting state, current
+    observations and the action in flight."""
+
+    def __init__(self, envs, cols: slice):
+        self.envs, self.cols, self.num_envs = envs, cols, envs.num_envs
+        self.acting = self.obs = self.aux_target = None
+        self.episode_length = np.zeros(self.num_envs, int)
+        self.step: ActResult | None = None  # acted on, not yet received
+        self.actions: np.ndarray | None = None  # sent with step_async (or held: sync envs)
+
+    def send(self, actions: np.ndarray) -> None:
+        if hasattr(self.envs, "step_async"):
+            self.envs.step_async(actions)
+        self.actions = actions
+
+    def receive(self):
+        if hasattr(self.envs, "step_async"):
+            return self.envs.step_wait()
+        return self.envs.step(self.actions)  # SyncVectorEnv: steps now, in this process
+
+
 class Collector:
-    """Steps ``envs`` (a vector env, SAME_STEP autoreset) with ``agent`` into rollouts.
+    """Steps vector envs (SAME_STEP autoreset) with ``agent`` into rollouts.
+
+    With one vector env the loop is act → step → act. Given several (``groups``, from
+    ``memnav.envs.vector.make_env_groups``), it overlaps them: it acts for one group while the
+    others render, then waits for the next group in turn (Sample Factory's double-buffered
+    sampling). Each group has its own acting state, so the trajectories are the sequential
+    sampler's (a greedy policy takes exactly the same actions; sampled ones draw from the
+    same distributions in another order).
 
     Args:
         agent: the acting agent (its acting state for these envs is the collector's).
-        envs: the vector env; ``reset`` is called here with ``seed``.
+        envs: a vector env, or a list of them (the groups: columns of the rollout in order);
+            ``reset`` is called here.
         gamma: discount of the truncation bootstrap.
         aux: also store the auxiliary labels (needs the envs' ``goal_direction_info``).
-        seed: of the envs' first reset.
+        seed: of the envs' first reset (group ``g`` gets ``seed`` + its first column, the
+            seeds the single vector env would give its workers).
         generator: of the action sampling (None: torch's global generator).
         stats: where finished episodes' metrics go (``new_stats()``; None: a fresh one).
+        greedy: act with the most likely action (tests, evaluation-like collection).
     """
 
     def __init__(self, agent: MemoryAgent, envs, gamma: float, aux: bool = False, seed: int = 0,
-                 generator: torch.Generator | None = None, stats: dict | None = None):
-        self.agent, self.envs, self.gamma, self.aux = agent, envs, gamma, aux
-        self.generator = generator
+                 generator: torch.Generator | None = None, stats: dict | None = None,
+                 greedy: bool = False):
+        self.agent, self.gamma, self.aux = agent, gamma, aux
+        self.generator, self.greedy = generator, greedy
         self.device = agent.device
-        self.num_envs = n = envs.num_envs
-        obs, info = envs.reset(seed=seed)
-        self.obs = self._tensor(obs)
-        self.acting = agent.begin(n)
-        # the memories always include the current observation
-        agent.observe(self.acting, self.obs["rgb"], torch.ones(n, dtype=torch.bool),
-                      list(info["scene_id"]))
-        self.aux_target = self._aux_target(info)
+        self.groups: list[_Group] = []
+        start = 0
+        for e in envs if isinstance(envs, (list, tuple)) else [envs]:
+            self.groups.append(_Group(e, slice(start, start + e.num_envs)))
+            start += e.num_envs
+        self.num_envs = start
+        for g in self.groups:
+            obs, info = g.envs.reset(seed=seed + g.cols.start)
+            g.obs = self._tensor(obs)
+            g.acting = agent.begin(g.num_envs)
+            # the memories always include the current observation
+            agent.observe(g.acting, g.obs["rgb"], torch.ones(g.num_envs, dtype=torch.bool),
+                          list(info["scene_id"]))
+            g.aux_target = self._aux_target(info)
         self.stats = new_stats() if stats is None else stats
-        self.episode_length = np.zeros(n, int)
         self.sim_seconds = 0.0
         """Time spent waiting for the envs in the last ``collect``."""
+
+    @property
+    def envs(self):
+        """The vector env (with one group)."""
+        if len(self.groups) != 1:
+            raise AttributeError("Collector.envs: this collector steps several groups; see "
+                                 "Collector.groups")
+        return self.groups[0].envs
 
     def _tensor(self, obs: dict) -> dict[str, torch.Tensor]:
         return {k: torch.as_tensor(v, device=self.device) for k, v in obs.items()}
@@ -161,31 +209,45 @@ class Collector:
     @torch.no_grad()
     def collect(self, buf: RolloutBuffer) -> RolloutBuffer:
         """Fills ``buf`` with the next ``buf.shape.steps`` steps of every env."""
-        s = self.acting
-        for h, h0 in zip(buf.state0, s.state):
-            h.copy_(h0)
+        steps = buf.shape.steps
         self.sim_seconds = 0.0
-        for t in range(buf.shape.steps):
-            step = self.agent.act(s, self.obs, generator=self.generator)
-            buf.add(t, self.obs, step, self.aux_target)
-            t0 = time.perf_counter()
-            obs, reward, term, trunc, info = self.envs.step(step.actions.cpu().numpy())
-            self.sim_seconds += time.perf_counter() - t0
-            reward = torch.as_tensor(reward, dtype=torch.float32, device=self.device)
-            done = np.logical_or(term, trunc)
-            if "restarted" not in info:  # cut by a worker restart: no final observation
-                self._bootstrap_truncated(reward, term, trunc, info)
-            buf.rewards[t] = reward
-            buf.dones[t] = torch.as_tensor(done, dtype=torch.float32, device=self.device)
-            self._record(done, info)
-            self.obs = self._tensor(obs)
-            self.aux_target = self._aux_target(info)  # SAME_STEP autoreset: labels of obs
-            self.agent.observe(s, self.obs["rgb"], torch.as_tensor(done),
-                               list(info["scene_id"]))
-        buf.last_value.copy_(self.agent.value(s, self.obs))
+        for g in self.groups:
+            for h, h0 in zip(buf.state0, g.acting.state):
+                h[:, g.cols] = h0
+            self._act(buf, 0, g)
+        for t in range(steps):
+            for g in self.groups:  # while this group is received and acted for, others render
+                self._receive(buf, t, g)
+                if t + 1 < steps:
+                    self._act(buf, t + 1, g)
+        for g in self.groups:
+            buf.last_value[g.cols] = self.agent.value(g.acting, g.obs)
         return buf
 
-    def _bootstrap_truncated(self, reward: torch.Tensor, term, trunc, info: dict) -> None:
+    def _act(self, buf: RolloutBuffer, t: int, g: _Group) -> None:
+        """Acts for group ``g``'s current observations (step ``t``) and sends the actions."""
+        g.step = self.agent.act(g.acting, g.obs, greedy=self.greedy, generator=self.generator)
+        buf.add(t, g.obs, g.step, g.aux_target, g.cols)
+        g.send(g.step.actions.cpu().numpy())
+
+    def _receive(self, buf: RolloutBuffer, t: int, g: _Group) -> None:
+        """Waits for group ``g``'s step ``t`` and stores its outcome."""
+        t0 = time.perf_counter()
+        obs, reward, term, trunc, info = g.receive()
+        self.sim_seconds += time.perf_counter() - t0
+        reward = torch.as_tensor(reward, dtype=torch.float32, device=self.device)
+        done = np.logical_or(term, trunc)
+        if "restarted" not in info:  # cut by a worker restart: no final observation
+            self._bootstrap_truncated(g, reward, term, trunc, info)
+        buf.rewards[t, g.cols] = reward
+        buf.dones[t, g.cols] = torch.as_tensor(done, dtype=torch.float32, device=self.device)
+        self._record(g, done, info)
+        g.obs = self._tensor(obs)
+        g.aux_target = self._aux_target(info)  # SAME_STEP autoreset: labels of obs
+        self.agent.observe(g.acting, g.obs["rgb"], torch.as_tensor(done), list(info["scene_id"]))
+
+    def _bootstrap_truncated(self, g: _Group, reward: torch.Tensor, term, trunc,
+                             info: dict) -> None:
         """``reward += gamma * V(final observation)`` where the time limit cut the episode."""
         rows = np.flatnonzero(np.logical_and(trunc, np.logical_not(term)))
         if rows.size == 0:
@@ -194,17 +256,17 @@ class Collector:
         rgb, goal = (torch.as_tensor(np.stack([o[k] for o in final]), device=self.device)
                      for k in ("rgb", "goal"))
         idx = torch.as_tensor(rows, device=self.device)
-        reward[idx] += self.gamma * self.agent.final_values(self.acting, idx, rgb, goal)
+        reward[idx] += self.gamma * self.agent.final_values(g.acting, idx, rgb, goal)
 
-    def _record(self, done: np.ndarray, info: dict) -> None:
-        self.episode_length += 1
+    def _record(self, g: _Group, done: np.ndarray, info: dict) -> None:
+        g.episode_length += 1
         if "restarted" in info:  # env workers were rebuilt: the cut episodes have no metrics
-            self.episode_length[:] = 0
+            g.episode_length[:] = 0
             return
         final = info.get("final_info", {})
         for i in np.flatnonzero(done):
             for k in EPISODE_METRICS:
                 if k in final:
                     self.stats[k].append(float(final[k][i]))
-            self.stats["episode_length"].append(int(self.episode_length[i]))
-            self.episode_length[i] = 0
+            self.stats["episode_length"].append(int(g.episode_length[i]))
+            g.episode_length[i] = 0
