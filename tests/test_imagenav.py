@@ -244,3 +244,47 @@ def test_oracle_follows_the_geodesic(env):
     # the path walked is no longer than the geodesic (it stops up to 1 m short) + 15 %
     assert info["path_length"] <= 1.15 * d0
     assert math.isfinite(info["distance_to_goal"])
+
+
+def test_expert_action_is_the_followers_and_reaches_the_goal(monkeypatch):
+    """``info["expert_action"]`` is the shortest-path follower's next action from the returned
+    state (a fresh follower agrees at every step), and following it succeeds."""
+    env = ImageNavEnv(ImageNavConfig(**SMALL, expert_action=True, render_observations=False))
+    _, info = env.reset(seed=3)
+    successes = 0
+    for _ in range(3):
+        for _ in range(200):
+            assert info["expert_action"] == follower_for(env).act(env.pose)
+            _, _, term, trunc, info = env.step(info["expert_action"])
+            if term or trunc:
+                break
+        successes += info["success"]
+        _, info = env.reset()
+    assert successes == 3
+    assert "goal_cos" not in info  # the direction labels stay off unless asked for
+    env.close()
+
+
+def test_an_env_keeps_recent_scenes_built(monkeypatch):
+    """Returning to a scene within ``scene_cache`` reuses its build; past it, it is rebuilt."""
+    from memnav.envs import imagenav
+
+    loads = []
+    real = imagenav.Scene.load
+    monkeypatch.setattr(imagenav.Scene, "load",
+                        staticmethod(lambda sid, *a: loads.append(sid) or real(sid, *a)))
+    config = ImageNavConfig(scenes=("house_000003", "house_000008", "house_000005"),
+                            episodes_per_scene=1, difficulties=("easy",), shuffle_scenes=False,
+                            render_observations=False, scene_cache=2)
+    env = ImageNavEnv(config)
+    env.reset(seed=0)
+    for _ in range(5):
+        env.reset()
+    # order 3, 8, 5, 3, 8, 5: with two kept, every return comes after another two scenes
+    assert loads == ["house_000003", "house_000008", "house_000005"] * 2
+    env = ImageNavEnv(config, scenes=("house_000003", "house_000008"))
+    loads.clear()
+    env.reset(seed=0)
+    for _ in range(5):
+        env.reset()
+    assert loads == ["house_000003", "house_000008"]

@@ -48,6 +48,12 @@ def main(argv: list[str] | None = None) -> None:
                     choices=["rl_baseline", "data_aug", "ep_memory", "lt_memory",
                              "frozen_encoder", "expert"], help="these CPU configs only")
     tr.add_argument("--tiny", action="store_true", help="toy sizes (testing the command)")
+    tr.add_argument("--env-groups", type=int, default=None,
+                    help="override workers.env_groups (1: the sequential sampler)")
+    tr.add_argument("--grid", action="store_true",
+                    help="measure the sampler settings (torch threads x LP_NUM_THREADS x env "
+                         "groups; the expert: x workers) for the --only configs (default "
+                         "ep_memory) and report the best")
     tr.add_argument("--reachability-checkpoint", default=None,
                     help="stage-1 checkpoint (memory variants)")
     tr.add_argument("--updates", type=int, default=5, help="timed updates (after a warm-up one)")
@@ -76,9 +82,9 @@ def main(argv: list[str] | None = None) -> None:
     pr.add_argument("--no-cull", action="store_true", help="render without culling")
     g = sub.add_parser("gpu", help="all GPU figures in one run (< 8 minutes)")
     g.add_argument("--out", default="runs/bench/gpu", help="directory for every result")
-    g.add_argument("--budget", type=float, default=470.0, help="seconds for all steps")
-    g.add_argument("--only", nargs="+", default=["render", "env", "reach", "train", "fit"],
-                   choices=["render", "env", "reach", "train", "fit"])
+    g.add_argument("--budget", type=float, default=530.0, help="seconds for all steps")
+    steps = ["render", "env", "reach", "train", "train_sequential", "fit"]
+    g.add_argument("--only", nargs="+", default=steps, choices=steps)
     g.add_argument("--tiny", action="store_true", help="toy sizes (testing the script)")
     g.add_argument("--allow-cpu", action="store_true", help="run without a GPU")
     args = p.parse_args(argv)

@@ -1,10 +1,10 @@
-"""The GPU check: every GPU figure of ``docs/benchmarks.md`` in one run of under 8 minutes.
+"""The GPU check: every GPU figure of ``docs/benchmarks.md`` in one run of under 9 minutes.
 
 ``python -m memnav.bench gpu`` runs, each in its own process with EGL and a time cap: the
 render benchmark (128^2 panoramas, 1/4/8 processes), the env benchmark (8 workers), stage-1
 throughput (paper and CPU configs on CUDA), stage-2 throughput of the paper config
 (``configs/ppo/paper.yaml`` + ``configs/ppo/variants/data_aug.yaml``: ResNet18, 4 x 128^2,
-16 envs) and a two-minute training of the RL baseline. It prints a markdown table to paste
+16 envs; with the overlapped sampler, then the sequential one) and a two-minute training of the RL baseline. It prints a markdown table to paste
 into ``docs/benchmarks.md`` and writes every result to ``--out``. ``--tiny --allow-cpu`` runs
 the same steps at toy sizes without a GPU (to test the script itself).
 """
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from memnav.atomic import write_json_atomic
 
-STEPS = ("render", "env", "reach", "train", "fit")
+STEPS = ("render", "env", "reach", "train", "train_sequential", "fit")
 
 
 def _commands(out: Path, tiny: bool) -> dict[str, tuple[list[str], float]]:
@@ -54,6 +54,9 @@ def _commands(out: Path, tiny: bool) -> dict[str, tuple[list[str], float]]:
                    *reach_cfg, "--seconds", "0.5" if tiny else "5"]
                   + (["--batch", "4"] if tiny else []), 60),
         "train": (train, 120),
+        # the same with the sequential sampler: what overlapping the env groups gains here
+        "train_sequential": ([*train[:5], str(out / "train_sequential.json"), *train[6:],
+                              "--env-groups", "1"], 120),
         "fit": (fit, 60 if tiny else 170),
     }
 
@@ -83,6 +86,10 @@ def _figures(out: Path) -> list[tuple[str, str]]:
                   f"{r['env_steps_per_s']:.0f} (sim {r['sim_share']:.2f} / act "
                   f"{r['forward_share']:.2f} / update {r['update_share']:.2f}; bottleneck "
                   f"{r['bottleneck']})")]
+    if (r := get("train")) and (q := get("train_sequential")):
+        rows += [("stage 2 env steps/s, sequential sampler (env_groups 1)",
+                  f"{q['env_steps_per_s']:.0f} (overlapped, env_groups {r['env_groups']}: "
+                  f"{r['env_steps_per_s'] / q['env_steps_per_s']:.2f}x)")]
     summaries = sorted((out / "fit").glob("*/version_*/summary.json"))
     if summaries:
         s = json.loads(summaries[-1].read_text())

@@ -110,13 +110,33 @@ def _render_only(num_envs: int, camera: CameraConfig, seconds: float) -> float:
 
 
 def measure(configs: list[str], reach: str | None, updates: int, seconds: float, cuda: bool,
-            overrides: dict | None = None) -> dict:
+            overrides: dict | None = None, floors: bool = True) -> dict:
     """End-to-end env steps/s of a PPO config (median over ``updates`` after a warm-up one),
-    its time shares, the env-only floor (random actions, before and after) and the
-    render-only rate of the same env count and image size."""
+    its time shares, and (``floors``) the env-only floor (random actions, before and after)
+    and the render-only rate of the same env count and image size."""
     module = load_module(configs, reach, overrides)
-    c, p = module.agent_config, module.ppo
-    floors = [_floor(module, seconds)]
+    c, p, w = module.agent_config, module.ppo, module.workers
+    sampler = {"env_groups": w.env_groups, "torch_threads": w.torch_threads,
+               "render_threads": w.render_threads}
+    if not floors:
+        return {**sampler, **_train(module, updates, cuda)}
+    floor_rates = [_floor(module, seconds)]
+    r = _train(module, updates, cuda)
+    floor_rates.append(_floor(module, seconds))
+    floor = statistics.mean(floor_rates)
+    render = _render_only(p.num_envs, CameraConfig(views=c.views, height=c.size, width=c.size),
+                          seconds)
+    return {"config": configs, "num_envs": p.num_envs, "rollout_steps": p.rollout_steps,
+            "backbone": c.backbone, "views": c.views, "size": c.size, "memory": c.memory,
+            "augment": c.augment, "freeze_encoder": c.freeze_encoder, **sampler, **r,
+            "render_only_steps_per_s": render, "ratio": r["env_steps_per_s"] / render,
+            "env_only_steps_per_s": floor, "env_only_ratio": r["env_steps_per_s"] / floor}
+
+
+def _train(module: PPOModule, updates: int, cuda: bool) -> dict:
+    """Trains ``module`` for a warm-up update and ``updates`` more: the median env steps/s
+    and the mean time shares of the timed ones."""
+    p = module.ppo
     meter = _Meter()
     trainer = L.Trainer(accelerator="gpu" if cuda else "cpu", devices=1, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False,
@@ -125,22 +145,46 @@ def measure(configs: list[str], reach: str | None, updates: int, seconds: float,
     t0 = time.perf_counter()
     trainer.fit(module)
     wall = time.perf_counter() - t0
-    floors.append(_floor(module, seconds))
     rows = meter.rows[1:]  # the first update includes starting the env workers
     if not rows:
         raise RuntimeError("bench train: no update finished after the warm-up one")
-    rate = statistics.median(r["env_steps_per_s"] for r in rows)
     shares = {k: statistics.mean(r[k] for r in rows) for k in SHARES}
-    floor = statistics.mean(floors)
-    render = _render_only(p.num_envs, CameraConfig(views=c.views, height=c.size, width=c.size),
-                          seconds)
-    return {"config": configs, "num_envs": p.num_envs, "rollout_steps": p.rollout_steps,
-            "backbone": c.backbone, "views": c.views, "size": c.size, "memory": c.memory,
-            "augment": c.augment, "freeze_encoder": c.freeze_encoder,
-            "updates_timed": len(rows), "wall_s": wall, "env_steps_per_s": rate,
-            "render_only_steps_per_s": render, "ratio": rate / render,
-            "env_only_steps_per_s": floor, "env_only_ratio": rate / floor, **shares,
+    return {"updates_timed": len(rows), "wall_s": wall,
+            "env_steps_per_s": statistics.median(r["env_steps_per_s"] for r in rows), **shares,
             "bottleneck": max(shares, key=shares.get).removesuffix("_share")}
+
+
+GRID = {"torch_threads": (1, 2), "render_threads": (0, 1, 2), "env_groups": (1, 2)}
+"""The sampler settings ``bench train --grid`` crosses (the expert: render threads x env
+workers 2, 4)."""
+
+
+def grid(names: list[str], reach: str, updates: int, cuda: bool, tiny: bool) -> dict:
+    """Env steps/s of each config in ``names`` at every point of ``GRID``, and the best."""
+    out = {}
+    for name in names:
+        rows = []
+        if SUITE[name] is None:
+            for lp in GRID["render_threads"]:
+                os.environ["LP_NUM_THREADS"] = str(lp)  # the workers read it when spawned
+                for n in (2, 4):
+                    r = measure_expert(2.0 if tiny else 20.0, size=32 if tiny else 64,
+                                       num_envs=n)
+                    rows.append({"render_threads": lp, "num_envs": n, **r})
+            os.environ.pop("LP_NUM_THREADS")
+        else:
+            extra = {"model": {"encoder_checkpoint": reach}} if name == "frozen_encoder" else {}
+            base = _merge(TINY, extra) if tiny else extra
+            for tt in GRID["torch_threads"]:
+                for lp in GRID["render_threads"]:
+                    for groups in GRID["env_groups"]:
+                        w = {"workers": {"torch_threads": tt, "render_threads": lp,
+                                         "env_groups": groups}}
+                        rows.append(measure(SUITE[name], reach, updates, 0.0, cuda,
+                                            _merge(base, w), floors=False))
+        best = max(rows, key=lambda r: r["env_steps_per_s"])
+        out[name] = {"points": rows, "best": best}
+    return out
 
 
 def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: int = 2,
@@ -193,8 +237,9 @@ def run(args) -> dict:
             "gl_backend": gl.select_backend()}
     if args.config:  # one config, as given
         configs = [args.config] if isinstance(args.config, str) else list(args.config)
+        over = {} if args.env_groups is None else {"workers": {"env_groups": args.env_groups}}
         result = {**head, **measure(configs, args.reachability_checkpoint, args.updates,
-                                    args.seconds, cuda)}
+                                    args.seconds, cuda, over)}
         r = result
         table = [("device / GL", f"{r['device']} / {r['gl_backend']}"),
                  ("config", f"{' + '.join(configs)} ({r['num_envs']} envs x "
@@ -203,6 +248,8 @@ def run(args) -> dict:
                  ("training env steps/s", f"{r['env_steps_per_s']:.1f}"),
                  ("render-only steps/s (same envs and size)",
                   f"{r['render_only_steps_per_s']:.1f}"),
+                 ("sampler", f"env_groups {r['env_groups']}, torch_threads "
+                             f"{r['torch_threads']}, render_threads {r['render_threads']}"),
                  ("ratio to render-only", f"{r['ratio']:.2f}"),
                  ("env-only steps/s (floor)", f"{r['env_only_steps_per_s']:.1f}"),
                  ("share: simulation", f"{r['sim_share']:.2f}"),
@@ -211,11 +258,21 @@ def run(args) -> dict:
                  ("bottleneck", r["bottleneck"])]
         report(table, result, args.json)
         return result
-    names = args.only or list(SUITE)
+    names = args.only or (["ep_memory"] if args.grid else list(SUITE))
     updates, seconds = (1, 0.5) if args.tiny else (args.updates, args.seconds)
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         reach = args.reachability_checkpoint or stage1_checkpoint(Path(tmp) / "stage1.ckpt")
+        if args.grid:
+            found = grid(names, reach, updates, cuda, args.tiny)
+            result = {**head, "tiny": bool(args.tiny), "grid": found}
+            keys = ("torch_threads", "render_threads", "env_groups", "num_envs")
+            table = [("device / GL", f"{head['device']} / {head['gl_backend']}")] + [
+                (f"{name}: " + ", ".join(f"{k}={r[k]}" for k in keys if k in r),
+                 f"{r['env_steps_per_s']:.1f} env steps/s" + (" (best)" if r is g["best"] else ""))
+                for name, g in found.items() for r in g["points"]]
+            report(table, result, args.json)
+            return result
         for name in names:
             if SUITE[name] is None:
                 results[name] = measure_expert(2.0 if args.tiny else 4 * seconds,

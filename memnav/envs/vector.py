@@ -66,7 +66,11 @@ def make_env_groups(num_envs: int, groups: int, config: ImageNavConfig | None = 
     """The ``num_envs`` workers of ``make_vector_env`` (same configs, same ``kwargs``) split
     into ``groups`` vector envs of consecutive workers, stepped on their own: group ``g``
     holds workers ``g * num_envs // groups`` onwards, so seeding group ``g``'s reset with
-    ``seed + first worker`` reproduces the single vector env's streams exactly."""
+    ``seed + first worker`` reproduces the single vector env's streams exactly.
+
+    Observations are not copied out of the workers' shared memory: a group's observations
+    are valid until its next ``step_async`` (``memnav.lit.rollout.Collector`` stores them in
+    its rollout before sending the next actions)."""
     if groups < 1 or num_envs % groups:
         raise ValueError(f"groups: {groups} must be >= 1 and divide num_envs={num_envs}")
     rank, world = kwargs.pop("rank", 0), kwargs.pop("world_size", 1)
@@ -78,18 +82,18 @@ def make_env_groups(num_envs: int, groups: int, config: ImageNavConfig | None = 
     if unknown:
         raise TypeError(f"make_env_groups: unknown argument(s) {sorted(unknown)}")
     opts.update(kwargs)
-    return [_vector_env(configs[g * k:(g + 1) * k], first_worker=g * k, **opts)
+    return [_vector_env(configs[g * k:(g + 1) * k], first_worker=g * k, copy=False, **opts)
             for g in range(groups)]
 
 
 def _vector_env(configs: list[ImageNavConfig], context: str | None, shared_memory: bool,
                 asynchronous: bool, step_timeout: float, max_restarts: int,
-                first_worker: int = 0) -> gym.vector.VectorEnv:
+                first_worker: int = 0, copy: bool = True) -> gym.vector.VectorEnv:
     fns = [_Make(c) for c in configs]
     mode = gym.vector.AutoresetMode.SAME_STEP
     if not asynchronous:
-        return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode)
+        return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode, copy=copy)
     return SupervisedVectorEnv(
         lambda: gym.vector.AsyncVectorEnv(fns, shared_memory=shared_memory, context=context,
-                                          autoreset_mode=mode),
+                                          autoreset_mode=mode, copy=copy),
         step_timeout=step_timeout, max_restarts=max_restarts, first_worker=first_worker)

@@ -110,7 +110,8 @@ class WorkerConfig:
     and episode."""
     env_groups: int = 2
     """Groups the envs are split into and stepped in turn, so the policy acts for one while
-    the others render (1: the sequential sampler). Must divide ``ppo.num_envs``."""
+    the others render (1: the sequential sampler). Where it does not divide
+    ``ppo.num_envs``, their greatest common divisor (one env: one group)."""
     torch_threads: int | None = 1
     """``torch.set_num_threads`` of the trainer process (None: torch's default, one per
     core). One leaves the other cores to the renderers (measured: docs/benchmarks.md)."""

@@ -67,9 +67,6 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         self.task = coerce(TaskConfig, task)
         self.workers = coerce(WorkerConfig, workers)
         self.evaluation = coerce(EvalConfig, evaluation)
-        if self.ppo.num_envs % self.workers.env_groups:
-            raise ValueError(f"workers.env_groups={self.workers.env_groups} must divide "
-                             f"ppo.num_envs={self.ppo.num_envs}")
         if (self.ppo.aux_coef > 0) != self.agent_config.aux_head:
             raise ValueError("ppo.aux_coef > 0 and model.aux_head go together (the loss and the "
                              f"head it trains): got aux_coef={self.ppo.aux_coef}, "
@@ -106,8 +103,9 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
             torch.set_num_threads(w.torch_threads)
         if w.render_threads is not None:  # read by Mesa when a worker makes its context
             os.environ["LP_NUM_THREADS"] = str(w.render_threads)
-        self._envs = make_env_groups(n, w.env_groups, self.env_config(), rank=rank,
-                                     world_size=world, context=context,
+        groups = math.gcd(n, w.env_groups)
+        self._envs = make_env_groups(n, groups, self.env_config(), rank=rank, world_size=world,
+                                     context=context,
                                      asynchronous=w.vector_context != "sync",
                                      step_timeout=w.env_step_timeout,
                                      max_restarts=w.max_env_restarts)
