@@ -163,7 +163,7 @@ def test_train_benchmark_writes_its_json(tmp_path):
         "    task: {train_scenes: 2, episodes_per_scene: 2, difficulties: [easy], max_steps: 6}\n")
     r, _ = _bench("train", tmp_path / "train.json", "--config", str(config), "--updates", "2",
                   "--seconds", "1", "--env-groups", "1")
-    assert r["env_groups"] == 1 and r["torch_threads"] == 1 and r["render_threads"] == 0
+    assert r["env_groups"] == 1 and r["torch_threads"] is None and r["render_threads"] == 1
     assert r["updates_timed"] == 2 and r["env_steps_per_s"] > 0 and r["env_only_steps_per_s"] > 0
     shares = [r[k] for k in ("sim_share", "forward_share", "update_share")]
     assert all(0 < s < 1 for s in shares) and abs(sum(shares) - 1) < 0.05
@@ -184,8 +184,8 @@ def test_train_benchmark_over_the_cpu_configs(tmp_path):
         assert name in stdout
     assert r["configs"]["ep_memory"]["memory"] == "episodic"
     assert r["configs"]["frozen_encoder"]["freeze_encoder"]
-    assert r["configs"]["expert"]["num_envs"] == 2  # the expert acts in two env workers
-    assert r["configs"]["ep_memory"]["env_groups"] == 2  # the overlapped sampler by default
+    assert r["configs"]["expert"]["num_envs"] == 4  # the expert acts in four env workers
+    assert r["configs"]["ep_memory"]["env_groups"] == 1  # cpu.yaml: the measured best
 
 
 def test_train_benchmark_names_a_bad_config(tmp_path):
@@ -219,9 +219,10 @@ def test_gpu_check_reports_the_overlapped_sampler_beside_the_sequential_one(tmp_
 
     cmds = _commands(tmp_path, tiny=False)
     seq, over = cmds["train_sequential"][0], cmds["train"][0]
-    assert seq[-2:] == ["--env-groups", "1"] and seq[:-2] == [
+    assert seq[-2:] == ["--env-groups", "1"] and over[-2:] == ["--env-groups", "2"]
+    assert seq[:-2] == [
         str(tmp_path / "train_sequential.json") if a == str(tmp_path / "train.json") else a
-        for a in over]
+        for a in over[:-2]]
     common = dict(config=["configs/ppo/paper.yaml"], sim_share=0.5, forward_share=0.2,
                   update_share=0.3, bottleneck="sim")
     (tmp_path / "train.json").write_text(json.dumps(dict(common, env_steps_per_s=150.0,

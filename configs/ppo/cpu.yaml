@@ -63,9 +63,9 @@ model:
       vector_context: null
       env_step_timeout: 300.0
       max_env_restarts: 3
-      env_groups: 2  # two groups stepped in turn: the policy acts for one while the other renders
-      torch_threads: 1  # the thread grid of docs/benchmarks.md (2-core machine)
-      render_threads: 0  # LP_NUM_THREADS of the workers: llvmpipe rasterises on each worker's thread
+      env_groups: 1  # the sequential sampler: measured best on 2 cores (bench train --grid, docs/benchmarks.md)
+      torch_threads: null  # torch's default, one per core (2 beat 1 by 1.3x here)
+      render_threads: 1  # LP_NUM_THREADS of the workers
     evaluation:  # test/validate: 4 held-out houses x 12 consecutive episodes, 3 per bin
       scenes: 4
       episodes_per_scene: 12

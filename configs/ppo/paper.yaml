@@ -60,8 +60,8 @@ model:
       vector_context: null
       env_step_timeout: 300.0
       max_env_restarts: 3
-      env_groups: 2  # two groups stepped in turn: the policy acts for one while the other renders
-      torch_threads: null  # torch's default on a GPU node
+      env_groups: 1  # 2 overlaps acting and rendering; `bench gpu` times both on a GPU node
+      torch_threads: null  # torch's default
       render_threads: null  # Mesa's default (no effect with EGL on a GPU)
     evaluation:  # test: 100 consecutive episodes per house (the long-term memory persists over them)
       scenes: null

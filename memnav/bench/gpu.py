@@ -53,8 +53,8 @@ def _commands(out: Path, tiny: bool) -> dict[str, tuple[list[str], float]]:
         "reach": ([*py, "memnav.bench", "reach", "--json", str(out / "reach.json"), "--configs",
                    *reach_cfg, "--seconds", "0.5" if tiny else "5"]
                   + (["--batch", "4"] if tiny else []), 60),
-        "train": (train, 120),
-        # the same with the sequential sampler: what overlapping the env groups gains here
+        # the overlapped sampler (two env groups), then the sequential one
+        "train": ([*train, "--env-groups", "2"], 120),
         "train_sequential": ([*train[:5], str(out / "train_sequential.json"), *train[6:],
                               "--env-groups", "1"], 120),
         "fit": (fit, 60 if tiny else 170),

@@ -28,6 +28,7 @@ from memnav.bench.report import report
 from memnav.envs import gl
 from memnav.envs.render import CameraConfig
 from memnav.envs.scene_ids import SceneSplits
+from memnav.lit.options import WorkerConfig
 from memnav.lit.ppo import PPOModule
 
 SHARES = ("sim_share", "forward_share", "update_share")
@@ -118,6 +119,8 @@ def measure(configs: list[str], reach: str | None, updates: int, seconds: float,
     c, p, w = module.agent_config, module.ppo, module.workers
     sampler = {"env_groups": w.env_groups, "torch_threads": w.torch_threads,
                "render_threads": w.render_threads}
+    if w.render_threads is not None:  # the floors' and render-only processes' too
+        os.environ["LP_NUM_THREADS"] = str(w.render_threads)
     if not floors:
         return {**sampler, **_train(module, updates, cuda)}
     floor_rates = [_floor(module, seconds)]
@@ -166,12 +169,9 @@ def grid(names: list[str], reach: str, updates: int, cuda: bool, tiny: bool) -> 
         rows = []
         if SUITE[name] is None:
             for lp in GRID["render_threads"]:
-                os.environ["LP_NUM_THREADS"] = str(lp)  # the workers read it when spawned
                 for n in (2, 4):
-                    r = measure_expert(2.0 if tiny else 20.0, size=32 if tiny else 64,
-                                       num_envs=n)
-                    rows.append({"render_threads": lp, "num_envs": n, **r})
-            os.environ.pop("LP_NUM_THREADS")
+                    rows.append(measure_expert(2.0 if tiny else 20.0, size=32 if tiny else 64,
+                                               num_envs=n, render_threads=lp))
         else:
             extra = {"model": {"encoder_checkpoint": reach}} if name == "frozen_encoder" else {}
             base = _merge(TINY, extra) if tiny else extra
@@ -187,8 +187,9 @@ def grid(names: list[str], reach: str, updates: int, cuda: bool, tiny: bool) -> 
     return out
 
 
-def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: int = 2,
-                   episodes_per_scene: int = 50) -> dict:
+def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: int = 4,
+                   episodes_per_scene: int = 50,
+                   render_threads: int | None = WorkerConfig.render_threads) -> dict:
     """The shortest-path expert stepping ``num_envs`` vector-env workers for ``seconds``: the
     imitation stage's collection (the label is ``info["expert_action"]``, computed in the
     workers; goal panoramas, geodesic fields and house loads included), against as many
@@ -203,6 +204,9 @@ def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: i
                             difficulties=("easy", "medium"), camera=cam, expert_action=True)
     # one group per worker: with the expert acting in the workers nothing needs the envs in
     # lockstep, and a worker starting an episode or loading a house holds up no other
+    saved = os.environ.get("LP_NUM_THREADS")
+    if render_threads is not None:  # the workers, and the render-only processes, read it
+        os.environ["LP_NUM_THREADS"] = str(render_threads)
     groups = make_env_groups(num_envs, num_envs, config,
                              context="spawn" if gl.has_context_here() else None)
     try:
@@ -224,7 +228,11 @@ def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: i
         for g in groups:
             g.close()
     render = _render_only(num_envs, cam, min(seconds, 10.0))
-    return {"num_envs": num_envs, "views": cam.views, "size": size, "scenes": scenes,
+    if saved is None:
+        os.environ.pop("LP_NUM_THREADS", None)
+    else:
+        os.environ["LP_NUM_THREADS"] = saved
+    return {"render_threads": render_threads, "num_envs": num_envs, "views": cam.views, "size": size, "scenes": scenes,
             "episodes_per_scene": episodes_per_scene,
             "env_steps_per_s": rate, "render_only_steps_per_s": render, "ratio": rate / render}
 

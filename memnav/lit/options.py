@@ -108,17 +108,20 @@ class WorkerConfig:
     max_env_restarts: int = 3
     """Rebuilds of crashed env workers before the run stops with an error naming the scene
     and episode."""
-    env_groups: int = 2
+    env_groups: int = 1
     """Groups the envs are split into and stepped in turn, so the policy acts for one while
     the others render (1: the sequential sampler). Where it does not divide
-    ``ppo.num_envs``, their greatest common divisor (one env: one group)."""
-    torch_threads: int | None = 1
+    ``ppo.num_envs``, their greatest common divisor (one env: one group). On two CPU cores
+    two groups hide the wait for the workers but not the CPU they share: 1 measured best
+    (``bench train --grid``, docs/benchmarks.md)."""
+    torch_threads: int | None = None
     """``torch.set_num_threads`` of the trainer process (None: torch's default, one per
-    core). One leaves the other cores to the renderers (measured: docs/benchmarks.md)."""
-    render_threads: int | None = 0
+    core; on two cores 2 beat 1 by 1.3x: the update is the bound)."""
+    render_threads: int | None = 1
     """``LP_NUM_THREADS`` of the env workers: llvmpipe's rasteriser threads per worker (0:
-    it rasterises on the worker's own thread; None: Mesa's default, one per core). No effect
-    on GPU rendering."""
+    it rasterises on the worker's own thread; None: Mesa's default, one per core). Set in
+    the trainer's environment, so its own renderers (evaluation pictures) use it too; no
+    effect on GPU rendering."""
 
     def __post_init__(self):
         if self.env_groups < 1:
