@@ -42,12 +42,15 @@ def test_masked_slots_have_no_effect():
 def test_sequence_recompute_equals_step_by_step():
     torch.manual_seed(0)
     net = ActorCritic(PolicyConfig(**SMALL, memory=True)).eval()
-    t, b = 4, 3
+    t, b = 9, 3
     rgb, goal, prev, nd, mem = _batch(t=t, b=b)
-    nd[2, 1] = 0.0  # env 1 starts a new episode at step 2
+    # episode starts: env 0 at 0 and 3, env 1 at 2 and 3, env 2 at 8 (the sequence is run in
+    # stretches between them: 0-1, 2, 3-7, 8)
+    for k, i in ((0, 0), (3, 0), (2, 1), (3, 1), (8, 2)):
+        nd[k, i] = 0.0
     state0 = (torch.randn(2, b, 64), torch.randn(2, b, 64))
     with torch.no_grad():
-        seq_logits, seq_values, _, _ = net(rgb, goal, prev, state0, nd, mem)
+        seq_logits, seq_values, seq_state, _ = net(rgb, goal, prev, state0, nd, mem)
         state, logits, values = state0, [], []
         for k in range(t):
             lg, v, state, _ = net(rgb[k], goal[k], prev[k], state, nd[k], tuple(m[k] for m in mem))
@@ -55,6 +58,8 @@ def test_sequence_recompute_equals_step_by_step():
             values.append(v)
     assert torch.allclose(seq_logits, torch.stack(logits), atol=1e-5)
     assert torch.allclose(seq_values, torch.stack(values), atol=1e-5)
+    for x, y in zip(seq_state, state):
+        assert torch.allclose(x, y, atol=1e-5)
 
 
 def test_episode_start_resets_the_lstm():

@@ -187,9 +187,12 @@ class ActorCritic(nn.Module):
         x = torch.cat(parts + score, -1).view(t, b, -1)
         h, c = state
         outs = []
-        for k in range(t):  # step the LSTM, zeroing its state where an episode starts
-            mask = not_done[k].view(1, b, 1)
-            out, (h, c) = self.lstm(x[k:k + 1], (h * mask, c * mask))
+        # one LSTM call per stretch without an episode start (in any env): within one the
+        # masks are all 1, so running it whole is stepping it (and far cheaper to backward)
+        cuts = (torch.nonzero((not_done[1:] == 0).any(1)).flatten() + 1).tolist()
+        for a, e in zip([0] + cuts, cuts + [t]):
+            mask = not_done[a].view(1, b, 1)  # zero the state where an episode starts
+            out, (h, c) = self.lstm(x[a:e], (h * mask, c * mask))
             outs.append(out)
         w_obs = torch.cat(outs).flatten(0, 1)
         joint = torch.cat([w_obs, w_goal] + score, -1)
