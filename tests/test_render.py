@@ -38,6 +38,30 @@ def test_one_pass_equals_separate_views(renderer, house3):
         assert np.abs(one - sep).max() <= 2
 
 
+def test_renders_right_after_another_context_was_made_current(house3):
+    """Skipping a redundant make_current must notice a context someone else made current
+    (a raw GL context left current, a mujoco.Renderer's, a second PanoramaRenderer's): the
+    pictures stay right."""
+    a, b = (PanoramaRenderer(build_model(house3), CameraConfig(height=32, width=32))
+            for _ in range(2))
+    pose = _pose(house3)
+    first = a.render(*pose)
+    raw = mujoco.GLContext(16, 16)
+    raw.make_current()  # and left current
+    assert np.array_equal(a.render(*pose), first)
+    raw.make_current()
+    other = mujoco.Renderer(build_model(house3), 16, 16)
+    other.render()
+    assert np.array_equal(a.render(*pose), first)
+    far = house3.rooms[-1].centre + (2.0,)
+    b_far = b.render(*far)
+    assert np.array_equal(a.render(*pose), first) and not np.array_equal(b_far, first)
+    assert np.array_equal(b.render(*far), b_far)
+    for r in (a, b, other):
+        r.close()
+    raw.free()
+
+
 def test_matches_a_plain_mujoco_renderer(house3):
     """Our camera maths agrees with MuJoCo's own free camera at fovy = 360 / v."""
     model = build_model(house3)

@@ -13,7 +13,6 @@ import logging
 import os
 import subprocess
 import sys
-import threading
 
 log = logging.getLogger("memnav.render")
 
@@ -27,7 +26,6 @@ INSTALL_HINT = (
 
 # Processes that created a GL context; inherited through fork, so a child can tell.
 _CONTEXT_PIDS: set[int] = set()
-_CURRENT = threading.local()  # the context this thread made current last
 
 FORK_ERROR = (
     "this process was forked from process {parent}, which had already created an OpenGL "
@@ -74,24 +72,32 @@ def create_context(backend: str, width: int, height: int):
         os.environ["PYOPENGL_PLATFORM"] = backend
     ctx = _context_class(backend)(width, height)
     ctx.make_current()
-    _CURRENT.ctx = ctx
     _CONTEXT_PIDS.add(os.getpid())
     return ctx
 
 
 def make_current(ctx) -> None:
-    """Makes ``ctx`` current in this thread unless it already is (a context switch costs
-    ~0.5 ms per call on Mesa, a tenth of a 64^2 panorama): every context memnav uses is
-    made current through here, so the record stays true."""
-    if getattr(_CURRENT, "ctx", None) is not ctx:
-        ctx.make_current()
-        _CURRENT.ctx = ctx
+    """Makes ``ctx`` current in this thread unless it already is: a switch costs ~0.5 ms on
+    Mesa, a tenth of a 64^2 panorama. Asked of EGL itself (another context — a
+    ``mujoco.Renderer``, the user's — may have been made current since); other backends
+    switch every time."""
+    if _is_current_egl(ctx):
+        return
+    ctx.make_current()
+
+
+def _is_current_egl(ctx) -> bool:
+    mod = type(ctx).__module__
+    if not mod.startswith("mujoco.egl") or not getattr(ctx, "_context", None):
+        return False
+    from OpenGL import EGL
+
+    current = EGL.eglGetCurrentContext()
+    return bool(current) and current.address == ctx._context.address
 
 
 def free_context(ctx) -> None:
-    """Frees ``ctx`` (and forgets it as the current one)."""
-    if getattr(_CURRENT, "ctx", None) is ctx:
-        _CURRENT.ctx = None
+    """Frees ``ctx`` (MuJoCo's ``free`` releases it if it is current)."""
     ctx.free()
 
 
