@@ -4,9 +4,10 @@
 render benchmark (128^2 panoramas, 1/4/8 processes), the env benchmark (8 workers), stage-1
 throughput (paper and CPU configs on CUDA), stage-2 throughput of the paper config
 (``configs/ppo/paper.yaml`` + ``configs/ppo/variants/data_aug.yaml``: ResNet18, 4 x 128^2,
-16 envs; with the overlapped sampler, then the sequential one) and a two-minute training of the RL baseline. It prints a markdown table to paste
-into ``docs/benchmarks.md`` and writes every result to ``--out``. ``--tiny --allow-cpu`` runs
-the same steps at toy sizes without a GPU (to test the script itself).
+16 envs; with the overlapped sampler, then the sequential one) and a two-minute training
+of the RL baseline. It prints a markdown table to paste into ``docs/benchmarks.md`` and
+writes every result to ``--out``. ``--tiny --allow-cpu`` runs the same steps at toy sizes
+without a GPU (to test the script itself).
 """
 
 from __future__ import annotations

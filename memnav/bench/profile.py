@@ -151,7 +151,8 @@ def run(args) -> dict:
     result.update({
         "date": _dt.date.today().isoformat(),
         "machine": f"{platform.node()} {platform.machine()} {os.cpu_count()} CPUs",
-        "rate_hz": args.rate, "samples_file": str(kept), "workload": {k: v for k, v in child.items() if k != "reach"}})
+        "rate_hz": args.rate, "samples_file": str(kept),
+        "workload": {k: v for k, v in child.items() if k != "reach"}})
     rows = [("workload", json.dumps(result["workload"])),
             ("samples (all processes)", str(result["samples"]))]
     rows += [(f"{c}", f"{result['share'][c]:.3f}  (busy {result['busy_share'].get(c, 0):.3f})")

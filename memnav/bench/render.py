@@ -116,7 +116,8 @@ def new_house_latency(renderer: PanoramaRenderer, seeds: list[int]) -> dict[str,
         os.environ.pop("MEMNAV_CACHE")
     else:
         os.environ["MEMNAV_CACHE"] = saved
-    return {"new_house_cold_cache_s": cold,"generate_s": statistics.median(gen), "compile_s": statistics.median(comp),
+    return {"new_house_cold_cache_s": cold, "generate_s": statistics.median(gen),
+            "compile_s": statistics.median(comp),
             "first_render_s": statistics.median(first), "new_house_s": statistics.median(total),
             "new_house_max_s": max(total)}
 

@@ -10,6 +10,7 @@ how close training comes to the simulator's own speed.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import os
 import platform
@@ -104,6 +105,28 @@ def stage1_checkpoint(path: Path) -> str:
     return str(path)
 
 
+@contextlib.contextmanager
+def _render_threads(n: int | None):
+    """``LP_NUM_THREADS=n`` for the processes started inside (env workers, render-only
+    processes read it when they start); None leaves it as it is."""
+    saved = os.environ.get("LP_NUM_THREADS")
+    if n is not None:
+        os.environ["LP_NUM_THREADS"] = str(n)
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("LP_NUM_THREADS", None)
+        else:
+            os.environ["LP_NUM_THREADS"] = saved
+
+
+def _suite_overrides(name: str, reach: str, tiny: bool) -> dict:
+    """A ``SUITE`` config's overrides: the frozen encoder's checkpoint, ``TINY`` sizes."""
+    extra = {"model": {"encoder_checkpoint": reach}} if name == "frozen_encoder" else {}
+    return _merge(TINY, extra) if tiny else extra
+
+
 def _render_only(num_envs: int, camera: CameraConfig, seconds: float) -> float:
     """Panoramas/s of ``num_envs`` processes rendering train houses at ``camera``'s size: the
     rate a sampler would reach if simulation were rendering alone."""
@@ -119,16 +142,15 @@ def measure(configs: list[str], reach: str | None, updates: int, seconds: float,
     c, p, w = module.agent_config, module.ppo, module.workers
     sampler = {"env_groups": w.env_groups, "torch_threads": w.torch_threads,
                "render_threads": w.render_threads}
-    if w.render_threads is not None:  # the floors' and render-only processes' too
-        os.environ["LP_NUM_THREADS"] = str(w.render_threads)
-    if not floors:
-        return {**sampler, **_train(module, updates, cuda)}
-    floor_rates = [_floor(module, seconds)]
-    r = _train(module, updates, cuda)
-    floor_rates.append(_floor(module, seconds))
+    with _render_threads(w.render_threads):  # the floors and render-only run like the workers
+        if not floors:
+            return {**sampler, **_train(module, updates, cuda)}
+        floor_rates = [_floor(module, seconds)]
+        r = _train(module, updates, cuda)
+        floor_rates.append(_floor(module, seconds))
+        render = _render_only(p.num_envs, CameraConfig(views=c.views, height=c.size,
+                                                       width=c.size), seconds)
     floor = statistics.mean(floor_rates)
-    render = _render_only(p.num_envs, CameraConfig(views=c.views, height=c.size, width=c.size),
-                          seconds)
     return {"config": configs, "num_envs": p.num_envs, "rollout_steps": p.rollout_steps,
             "backbone": c.backbone, "views": c.views, "size": c.size, "memory": c.memory,
             "augment": c.augment, "freeze_encoder": c.freeze_encoder, **sampler, **r,
@@ -173,8 +195,7 @@ def grid(names: list[str], reach: str, updates: int, cuda: bool, tiny: bool) -> 
                     rows.append(measure_expert(2.0 if tiny else 20.0, size=32 if tiny else 64,
                                                num_envs=n, render_threads=lp))
         else:
-            extra = {"model": {"encoder_checkpoint": reach}} if name == "frozen_encoder" else {}
-            base = _merge(TINY, extra) if tiny else extra
+            base = _suite_overrides(name, reach, tiny)
             for tt in GRID["torch_threads"]:
                 for lp in GRID["render_threads"]:
                     for groups in GRID["env_groups"]:
@@ -202,38 +223,32 @@ def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: i
     config = ImageNavConfig(scenes=tuple(SceneSplits().scene_ids("train")[:scenes]),
                             episodes_per_scene=episodes_per_scene,
                             difficulties=("easy", "medium"), camera=cam, expert_action=True)
-    # one group per worker: with the expert acting in the workers nothing needs the envs in
-    # lockstep, and a worker starting an episode or loading a house holds up no other
-    saved = os.environ.get("LP_NUM_THREADS")
-    if render_threads is not None:  # the workers, and the render-only processes, read it
-        os.environ["LP_NUM_THREADS"] = str(render_threads)
-    groups = make_env_groups(num_envs, num_envs, config,
-                             context="spawn" if gl.has_context_here() else None)
-    try:
-        infos = [g.reset(seed=k)[1] for k, g in enumerate(groups)]
-        for _ in range(5):  # warm-up: contexts and first houses are built
-            infos = [g.step(i["expert_action"])[-1] for g, i in zip(groups, infos)]
-        for g, i in zip(groups, infos):
-            g.step_async(i["expert_action"])
-        n, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            for k, g in enumerate(groups):  # round robin: each worker is waited on in turn
-                infos[k] = g.step_wait()[-1]
-                g.step_async(infos[k]["expert_action"])
-                n += 1
-        rate = n / (time.perf_counter() - t0)
-        for g in groups:
-            g.step_wait()
-    finally:
-        for g in groups:
-            g.close()
-    render = _render_only(num_envs, cam, min(seconds, 10.0))
-    if saved is None:
-        os.environ.pop("LP_NUM_THREADS", None)
-    else:
-        os.environ["LP_NUM_THREADS"] = saved
-    return {"render_threads": render_threads, "num_envs": num_envs, "views": cam.views, "size": size, "scenes": scenes,
-            "episodes_per_scene": episodes_per_scene,
+    with _render_threads(render_threads):  # the workers' and the render-only processes'
+        # one group per worker: with the expert acting in the workers nothing needs the envs
+        # in lockstep, and a worker starting an episode or loading a house holds up no other
+        groups = make_env_groups(num_envs, num_envs, config,
+                                 context="spawn" if gl.has_context_here() else None)
+        try:
+            infos = [g.reset(seed=k)[1] for k, g in enumerate(groups)]
+            for _ in range(5):  # warm-up: contexts and first houses are built
+                infos = [g.step(i["expert_action"])[-1] for g, i in zip(groups, infos)]
+            for g, i in zip(groups, infos):
+                g.step_async(i["expert_action"])
+            n, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < seconds:
+                for k, g in enumerate(groups):  # round robin: each worker waited on in turn
+                    infos[k] = g.step_wait()[-1]
+                    g.step_async(infos[k]["expert_action"])
+                    n += 1
+            rate = n / (time.perf_counter() - t0)
+            for g in groups:
+                g.step_wait()
+        finally:
+            for g in groups:
+                g.close()
+        render = _render_only(num_envs, cam, min(seconds, 10.0))
+    return {"render_threads": render_threads, "num_envs": num_envs, "views": cam.views,
+            "size": size, "scenes": scenes, "episodes_per_scene": episodes_per_scene,
             "env_steps_per_s": rate, "render_only_steps_per_s": render, "ratio": rate / render}
 
 
@@ -286,9 +301,8 @@ def run(args) -> dict:
                 results[name] = measure_expert(2.0 if args.tiny else 4 * seconds,
                                                size=32 if args.tiny else 64)
                 continue
-            extra = {"model": {"encoder_checkpoint": reach}} if name == "frozen_encoder" else {}
             results[name] = measure(SUITE[name], reach, updates, seconds, cuda,
-                                    _merge(TINY, extra) if args.tiny else extra)
+                                    _suite_overrides(name, reach, args.tiny))
     result = {**head, "tiny": bool(args.tiny), "configs": results}
     table = [("device / GL", f"{head['device']} / {head['gl_backend']}")] + [
         (name, f"{r['env_steps_per_s']:.1f} env steps/s vs {r['render_only_steps_per_s']:.1f} "

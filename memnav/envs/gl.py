@@ -96,11 +96,6 @@ def _is_current_egl(ctx) -> bool:
     return bool(current) and current.address == ctx._context.address
 
 
-def free_context(ctx) -> None:
-    """Frees ``ctx`` (MuJoCo's ``free`` releases it if it is current)."""
-    ctx.free()
-
-
 def has_context_here() -> bool:
     """Whether this process (or a parent it was forked from) created a GL context: then
     workers must be spawned, not forked."""

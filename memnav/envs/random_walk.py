@@ -23,7 +23,8 @@ from memnav.envs.motion import Action, MotionConfig, Pose
 from memnav.envs.render import CameraConfig, PanoramaRenderer
 from memnav.envs.scene import Scene
 
-FORMAT_VERSION = 3  # 2: the headlight counted right (render.py); 3: furniture boxes batched (builder.py)
+# 2: the headlight counted right (render.py); 3: furniture boxes batched (builder.py)
+FORMAT_VERSION = 3
 
 
 @dataclass(frozen=True)

@@ -9,9 +9,10 @@ MuJoCo scene is updated once per model; only cameras and the nearest lights chan
 Culling (``CameraConfig.cull``): each view draws only the geoms whose bounding sphere meets
 its frustum, and — given the house's ``HouseSpec`` (procedural houses, HouseSpec files) — that
 belong to the camera's room, to a room seen through one of its doors inside the frustum
-(``memnav.envs.visibility``), or to everywhere (ceiling, exterior). The scene is filled once per house; a view writes the kept
-geoms' records from a pristine copy into it (``_GeomTable``), so a large house costs about
-what one view of it shows, and what is drawn does not change.
+(``memnav.envs.visibility``), or to everywhere (ceiling, exterior). The scene is filled once
+per house; a view writes the kept geoms' records from a pristine copy into it
+(``_GeomTable``), so a large house costs about what one view of it shows, and what is drawn
+does not change.
 """
 
 from __future__ import annotations
@@ -208,7 +209,7 @@ class PanoramaRenderer:
         """Frees the MuJoCo render context and the GL context (idempotent)."""
         if self._ctx is not None and self._pid == os.getpid():
             self._free_mjr()
-            gl.free_context(self._ctx)
+            self._ctx.free()
         self._ctx, self._con = None, None
 
     def __enter__(self) -> "PanoramaRenderer":

@@ -45,7 +45,8 @@ def worker_configs(config: ImageNavConfig, num_envs: int, rank: int = 0, world_s
 def make_vector_env(num_envs: int, config: ImageNavConfig | None = None,
                     context: str | None = None, shared_memory: bool = True, rank: int = 0,
                     world_size: int = 1, asynchronous: bool = True, step_timeout: float = 300.0,
-                    max_restarts: int = 0) -> gym.vector.VectorEnv:
+                    max_restarts: int = 0, workers: slice = slice(None), copy: bool = True
+                    ) -> gym.vector.VectorEnv:
     """``num_envs`` ImageNav workers; ``context`` is 'fork', 'spawn' or None (default).
 
     Episodes that end are reset in the same step (``SAME_STEP``): the returned observation
@@ -54,11 +55,20 @@ def make_vector_env(num_envs: int, config: ImageNavConfig | None = None,
     ``asynchronous=False`` runs the envs in this process (tests, debugging). Workers are
     supervised (``memnav.envs.workers``): a crash or a call slower than ``step_timeout`` s is
     an ``EnvWorkerError`` naming the worker's scene and episode, or a restart of the workers
-    while ``max_restarts`` allows.
+    while ``max_restarts`` allows. ``workers`` runs only that slice of the ``num_envs``
+    workers (one group of ``make_env_groups``); ``copy=False`` returns observations that are
+    views of the workers' shared memory, valid until the next step.
     """
-    configs = worker_configs(config or ImageNavConfig(), num_envs, rank, world_size)
-    return _vector_env(configs, context, shared_memory, asynchronous, step_timeout,
-                       max_restarts)
+    configs = worker_configs(config or ImageNavConfig(), num_envs, rank, world_size)[workers]
+    fns = [_Make(c) for c in configs]
+    mode = gym.vector.AutoresetMode.SAME_STEP
+    if not asynchronous:
+        return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode, copy=copy)
+    return SupervisedVectorEnv(
+        lambda: gym.vector.AsyncVectorEnv(fns, shared_memory=shared_memory, context=context,
+                                          autoreset_mode=mode, copy=copy),
+        step_timeout=step_timeout, max_restarts=max_restarts,
+        first_worker=workers.indices(num_envs)[0])
 
 
 def make_env_groups(num_envs: int, groups: int, config: ImageNavConfig | None = None,
@@ -73,27 +83,6 @@ def make_env_groups(num_envs: int, groups: int, config: ImageNavConfig | None = 
     its rollout before sending the next actions)."""
     if groups < 1 or num_envs % groups:
         raise ValueError(f"groups: {groups} must be >= 1 and divide num_envs={num_envs}")
-    rank, world = kwargs.pop("rank", 0), kwargs.pop("world_size", 1)
-    configs = worker_configs(config or ImageNavConfig(), num_envs, rank, world)
     k = num_envs // groups
-    opts = dict(context=None, shared_memory=True, asynchronous=True, step_timeout=300.0,
-                max_restarts=0)
-    unknown = set(kwargs) - set(opts)
-    if unknown:
-        raise TypeError(f"make_env_groups: unknown argument(s) {sorted(unknown)}")
-    opts.update(kwargs)
-    return [_vector_env(configs[g * k:(g + 1) * k], first_worker=g * k, copy=False, **opts)
-            for g in range(groups)]
-
-
-def _vector_env(configs: list[ImageNavConfig], context: str | None, shared_memory: bool,
-                asynchronous: bool, step_timeout: float, max_restarts: int,
-                first_worker: int = 0, copy: bool = True) -> gym.vector.VectorEnv:
-    fns = [_Make(c) for c in configs]
-    mode = gym.vector.AutoresetMode.SAME_STEP
-    if not asynchronous:
-        return gym.vector.SyncVectorEnv(fns, autoreset_mode=mode, copy=copy)
-    return SupervisedVectorEnv(
-        lambda: gym.vector.AsyncVectorEnv(fns, shared_memory=shared_memory, context=context,
-                                          autoreset_mode=mode, copy=copy),
-        step_timeout=step_timeout, max_restarts=max_restarts, first_worker=first_worker)
+    return [make_vector_env(num_envs, config, workers=slice(g * k, (g + 1) * k), copy=False,
+                            **kwargs) for g in range(groups)]

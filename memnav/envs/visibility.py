@@ -5,8 +5,9 @@ A house's rooms are axis-aligned rectangles whose walls block sight except at do
 raster (rooms' interiors and door openings free, walls blocked), rays from a grid of points in
 ``r`` through samples along each of its door openings are marched on from the door until they
 hit a wall; every room they cross is visible through that door. A view of the renderer then
-draws, besides the camera's room, only what the doors inside its frustum show. Door openings count as open to any height (lintels
-ignored), and a door's two rooms always see each other: the sets err on the side of drawing.
+draws, besides the camera's room, only what the doors inside its frustum show. Door openings
+count as open to any height (lintels ignored), and a door's two rooms always see each other:
+the sets err on the side of drawing.
 """
 
 from __future__ import annotations

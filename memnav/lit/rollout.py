@@ -101,7 +101,8 @@ class RolloutBuffer:
         c = (t, envs)
         self.rgb[c], self.goal[c] = obs["rgb"], obs["goal"]
         self.prev_action[c], self.not_done[c] = step.prev_action, step.not_done
-        self.actions[c], self.logprobs[c], self.values[c] = step.actions, step.log_probs, step.values
+        self.actions[c], self.logprobs[c] = step.actions, step.log_probs
+        self.values[c] = step.values
         if self.memory is not None:
             for buf, m in zip(self.memory, step.memory):
                 buf[c] = m
@@ -120,13 +121,12 @@ class RolloutBuffer:
 
 class _Group:
     """One vector env of a ``Collector``: its columns of the rollout, acting state, current
-    observations and the action in flight."""
+    observations and the actions in flight."""
 
     def __init__(self, envs, cols: slice):
         self.envs, self.cols, self.num_envs = envs, cols, envs.num_envs
         self.acting = self.obs = self.aux_target = None
         self.episode_length = np.zeros(self.num_envs, int)
-        self.step: ActResult | None = None  # acted on, not yet received
         self.actions: np.ndarray | None = None  # sent with step_async (or held: sync envs)
 
     def send(self, actions: np.ndarray) -> None:
@@ -187,14 +187,6 @@ class Collector:
         self.sim_seconds = 0.0
         """Time spent waiting for the envs in the last ``collect``."""
 
-    @property
-    def envs(self):
-        """The vector env (with one group)."""
-        if len(self.groups) != 1:
-            raise AttributeError("Collector.envs: this collector steps several groups; see "
-                                 "Collector.groups")
-        return self.groups[0].envs
-
     def _tensor(self, obs: dict) -> dict[str, torch.Tensor]:
         return {k: torch.as_tensor(v, device=self.device) for k, v in obs.items()}
 
@@ -226,9 +218,9 @@ class Collector:
 
     def _act(self, buf: RolloutBuffer, t: int, g: _Group) -> None:
         """Acts for group ``g``'s current observations (step ``t``) and sends the actions."""
-        g.step = self.agent.act(g.acting, g.obs, greedy=self.greedy, generator=self.generator)
-        buf.add(t, g.obs, g.step, g.aux_target, g.cols)
-        g.send(g.step.actions.cpu().numpy())
+        step = self.agent.act(g.acting, g.obs, greedy=self.greedy, generator=self.generator)
+        buf.add(t, g.obs, step, g.aux_target, g.cols)
+        g.send(step.actions.cpu().numpy())
 
     def _receive(self, buf: RolloutBuffer, t: int, g: _Group) -> None:
         """Waits for group ``g``'s step ``t`` and stores its outcome."""
