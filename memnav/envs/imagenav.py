@@ -64,8 +64,9 @@ class ImageNavConfig:
     losses at training time, never for the policy's input."""
     expert_action: bool = False
     """Add ``info["expert_action"]``: the shortest-path follower's next action from the
-    returned observation's state (``memnav.envs.oracle``). Privileged: the label of imitation
-    and DAgger, collected in the env workers; never the policy's input."""
+    returned observation's state (``memnav.envs.oracle``), and ``info["goal_pose"]``.
+    Privileged: the label of imitation and DAgger, collected in the env workers; never the
+    policy's input."""
     scene_cache: int = 2
     """Built scenes an env keeps (least recently used dropped): returning to one skips its
     build. Memory grows by one MuJoCo model per scene kept."""
@@ -201,11 +202,25 @@ class ImageNavEnv(gym.Env):
         if options and "episode" in options:
             episode = options["episode"]
         else:
+            for _ in range(self._skip(options)):  # resuming a stream: drop those already run
+                if not self._queue:
+                    self._refill()
+                self._queue.pop(0)
             if not self._queue:
                 self._refill()
             episode = self._queue.pop(0)
         self._start_episode(episode)
         return self._observe(), self._info()
+
+    def _skip(self, options: dict | None) -> int:
+        """``options["skip"]``: episodes of the stream to pass over before the next, an int
+        or ``{worker_index: int}`` (one options dict reaches every vector-env worker)."""
+        skip = (options or {}).get("skip", 0)
+        if isinstance(skip, dict):
+            skip = skip.get(self.config.worker_index, 0)
+        if int(skip) != skip or skip < 0:
+            raise ValueError(f"reset options 'skip': expected an integer >= 0, got {skip!r}")
+        return int(skip)
 
     def _start_episode(self, ep: Episode) -> None:
         scene = self._load_scene(ep.scene_id)
@@ -301,8 +316,8 @@ class ImageNavEnv(gym.Env):
             "difficulty": ep.difficulty,
             "pose": (self.pose.x, self.pose.y, self.pose.yaw),
             **self._goal_direction(),
-            **({"expert_action": self._follower.act(self.pose)} if self.config.expert_action
-               else {}),
+            **({"expert_action": self._follower.act(self.pose), "goal_pose": tuple(ep.goal)}
+               if self.config.expert_action else {}),
         }
 
     def _goal_direction(self) -> dict[str, float]:

@@ -57,6 +57,9 @@ class AgentConfig:
     """Per-view augmentation (random crop + colour jitter) at act and update time in training."""
     goal_reachability: bool = False
     """Also feed the policy R(x_t, goal) of the frozen stage-1 network (not in the paper)."""
+    view_similarity: bool = False
+    """Also feed the policy the cosine similarities of each current view with each goal view
+    (not in the paper; ``PolicyConfig.view_similarity``)."""
     encoder_checkpoint: str | None = None
     """Stage-1 checkpoint whose g initialises the per-view encoder (not in the paper)."""
     freeze_encoder: bool = False
@@ -165,6 +168,7 @@ class MemoryAgent(nn.Module):
             memory_dim=self.reach.embed_dim if self.reach is not None else 512,
             stop_bias=c.stop_bias, goal_score=c.goal_reachability,
             aux_outputs=AUX_OUTPUTS if c.aux_head else 0, freeze_encoder=c.freeze_encoder,
+            view_similarity=c.view_similarity,
             head_hidden=c.head_hidden))
         if g is not None:
             self.policy.encoder.load_state_dict(g.state_dict())

@@ -99,15 +99,17 @@ class NoveltyMemory:
         return [self.episodic] + ([self.long_term] if self.long_term is not None else [])
 
     @torch.no_grad()
-    def step(self, pano: torch.Tensor, episode_start: torch.Tensor,
-             scene_switch: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    def step(self, pano: torch.Tensor | None, episode_start: torch.Tensor,
+             scene_switch: torch.Tensor | None = None, embedding: torch.Tensor | None = None
+             ) -> dict[str, torch.Tensor]:
         """Updates the memories with the current panoramas ``(N, V, H, W, 3)``.
 
         ``episode_start`` (N,) clears episodic memories before the write; ``scene_switch``
-        (N,) clears long-term ones. Returns the embeddings, each buffer's score, what it
-        stored (``<buffer>_stored``) and the slot it wrote (``<buffer>_slot``).
+        (N,) clears long-term ones; ``embedding`` gives g(pano) already computed (then
+        ``pano`` is not read). Returns the embeddings, each buffer's score, what it stored
+        (``<buffer>_stored``) and the slot it wrote (``<buffer>_slot``).
         """
-        emb = self.reach.embed(pano)
+        emb = self.reach.embed(pano) if embedding is None else embedding
         self.episodic.reset(episode_start)
         if self.long_term is not None and scene_switch is not None:
             self.long_term.reset(scene_switch)

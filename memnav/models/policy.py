@@ -46,6 +46,10 @@ class PolicyConfig:
     """Also read R(x_t, goal), the frozen stage-1 reachability of the goal from the current
     observation, in the LSTM input and the heads (not in the paper: an "am I there?" cue for
     short CPU budgets, where the policy cannot learn that comparison from reward in time)."""
+    view_similarity: bool = False
+    """Also read the cosine similarities of every current view's features with every goal
+    view's (``views**2`` numbers), in the LSTM input and the heads (not in the paper: which
+    view looks like the goal is where to go, and summing the goal's views loses that)."""
     aux_outputs: int = 0
     """Outputs of an auxiliary head over the heads' input (``aux``; 0: none), trained by a
     supervised loss (``PPOConfig.aux_coef``) and never read by the actor."""
@@ -103,7 +107,7 @@ class ActorCritic(nn.Module):
         d = self.encoder.out_dim
         self.obs_fc = nn.Sequential(nn.Linear(c.views * d, c.hidden), nn.ReLU())
         self.prev_action = nn.Embedding(c.num_actions + 1, c.action_embed)  # +1: "no action"
-        score = int(c.goal_score)
+        score = int(c.goal_score) + (c.views ** 2 if c.view_similarity else 0)
         self.lstm = nn.LSTM(c.hidden + c.action_embed + score, c.hidden, c.lstm_layers)
         joint = c.hidden + d + score
         self.attention = None
@@ -184,6 +188,9 @@ class ActorCritic(nn.Module):
         w_in, w_goal = self.obs_fc(feats.flatten(1)), goal_feats.sum(1)
         parts = [w_in, self.prev_action(prev_action.flatten())]
         score = [] if not self.config.goal_score else [goal_score.reshape(t * b, 1).float()]
+        if self.config.view_similarity:
+            a, g = (nn.functional.normalize(f, dim=-1) for f in (feats, goal_feats))
+            score.append(torch.einsum("nvd,nwd->nvw", a, g).flatten(1))
         x = torch.cat(parts + score, -1).view(t, b, -1)
         h, c = state
         outs = []

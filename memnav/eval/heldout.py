@@ -1,0 +1,68 @@
+"""The held-out check of the main job: a policy against the best blind walker on the same
+test-split episodes, both with 95 % intervals.
+
+The policy acts greedily on the first ``episodes`` episodes of the test split's stream (its
+first houses, consecutive episodes, the bins round robin, seeded); the blind walkers
+(``memnav.eval.blind``) are tuned on those very episodes, which flatters them. The policy
+"navigates" when its success interval lies wholly above the best walker's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from memnav.envs.imagenav import ImageNavEnv
+from memnav.envs.render import CameraConfig
+from memnav.eval.agents import PolicyAgent
+from memnav.eval.blind import blind_references
+from memnav.eval.harness import eval_config, run_episodes
+from memnav.eval.metrics import aggregate, as_json, wilson
+from memnav.models.agent import MemoryAgent
+
+
+def heldout_check(agent: MemoryAgent, scenes: int = 8, episodes_per_scene: int = 8,
+                  difficulties: tuple[str, ...] = ("easy", "medium"), max_steps: int = 100,
+                  seed: int = 0, split: str = "test") -> dict:
+    """Runs the check; returns the summary fields: ``heldout_success`` (and ``_ci``,
+    ``heldout_spl``), ``blind_success`` (and ``_ci``, ``blind_walker``),
+    ``heldout_episodes``, ``heldout_above_blind`` and the per-bin table
+    (``heldout_results``)."""
+    c = agent.config
+    cfg = eval_config(split, scenes, episodes_per_scene, tuple(difficulties),
+                      CameraConfig(views=c.views, height=c.size, width=c.size),
+                      max_steps=max_steps)
+    n = scenes * episodes_per_scene
+    env = ImageNavEnv(cfg)
+    try:
+        results = run_episodes(PolicyAgent(agent, greedy=True, seed=seed), env, n, seed=seed,
+                               trajectories=False)
+    finally:
+        env.close()
+    wins = sum(bool(r["success"]) for r in results)
+    policy = wilson(wins, len(results))
+    blind = blind_references(replace(cfg), n, seed=seed)[0]
+    walker = wilson(int(round(blind["success"] * blind["episodes"])), blind["episodes"])
+    return {"heldout_success": policy.mean, "heldout_success_ci": [policy.low, policy.high],
+            "heldout_spl": float(np.mean([r["spl"] for r in results])),
+            "heldout_episode_length": float(np.mean([r["episode_length"] for r in results])),
+            "heldout_episodes": len(results), "heldout_split": split,
+            "heldout_difficulties": list(difficulties),
+            "blind_success": walker.mean, "blind_success_ci": [walker.low, walker.high],
+            "blind_walker": blind["walker"],
+            "heldout_above_blind": bool(policy.low > walker.high),
+            "heldout_results": as_json(aggregate(results))}
+
+
+def describe(check: dict) -> str:
+    """One paragraph for the console."""
+    lo, hi = check["heldout_success_ci"]
+    blo, bhi = check["blind_success_ci"]
+    verdict = ("above" if check["heldout_above_blind"] else "NOT wholly above")
+    return (f"held-out check ({check['heldout_episodes']} {'/'.join(check['heldout_difficulties'])}"
+            f" episodes of the {check['heldout_split']} split): policy success "
+            f"{100 * check['heldout_success']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}], SPL "
+            f"{100 * check['heldout_spl']:.1f} %; best blind walker ({check['blind_walker']}) "
+            f"{100 * check['blind_success']:.1f} % [{100 * blo:.1f}, {100 * bhi:.1f}]: the "
+            f"policy's interval is {verdict} the blind walker's")

@@ -1,0 +1,185 @@
+"""Collecting imitation data: the expert's episodes (round 0) and DAgger rounds.
+
+Round 0 rolls out the shortest-path expert. Round ``r >= 1`` lets the learner act, taking
+the expert's action instead with probability ``beta_r`` at each step (Ross et al. 2011;
+VLN-CE's schedule ``beta_r = beta ** r``), and the oracle labels every visited state
+(``info["expert_action"]``, computed in the env workers). So the learner's own mistakes —
+states the expert never visits — get labels. STOP is labelled where the oracle stops
+(inside the success radius); an episode ends at a STOP (whoever chose it) or at the step
+limit.
+
+Everything runs through the project's vector-env workers (``make_vector_env``) and is
+deterministic by seed: each worker's episode stream is seeded by (seed, round), each
+episode's coin flips and sampled learner actions by (seed, round, worker, position), so a
+resumed round (``ExpertDataset.committed``: each worker skips what it already committed)
+continues the same episodes. Every finished episode is committed at once: a kill loses the
+episodes in flight only.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+import torch
+
+from memnav.envs.imagenav import ImageNavConfig
+from memnav.envs.vector import make_vector_env
+from memnav.lit.expert_data import ExpertDataset
+from memnav.models.agent import MemoryAgent
+
+ROUND_SEED = 7919
+"""Round ``r``'s worker streams are seeded ``seed + ROUND_SEED * r`` (disjoint episodes)."""
+
+
+def beta_schedule(round_: int, beta: float) -> float:
+    """Probability that the expert acts in DAgger round ``round_``: 1 in round 0, then
+    ``beta ** round_``."""
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta: expected a probability in [0, 1], got {beta}")
+    if round_ < 0:
+        raise ValueError(f"round: expected >= 0, got {round_}")
+    return 1.0 if round_ == 0 else beta ** round_
+
+
+def quotas(episodes: int, workers: int) -> list[int]:
+    """Episodes per worker: ``episodes`` dealt out as evenly as possible."""
+    return [episodes // workers + (w < episodes % workers) for w in range(workers)]
+
+
+class _Stream:
+    """One worker's episode in flight."""
+
+    def __init__(self, seed: int, round_: int, worker: int, seq: int):
+        self.worker, self.seq = worker, seq
+        self.seed, self.round = seed, round_
+        self.start_episode(seq)
+
+    def start_episode(self, seq: int) -> None:
+        self.seq = seq
+        self.rng = np.random.default_rng([self.seed, self.round, self.worker, seq])
+        self.frames: list[np.ndarray] = []
+        self.labels: list[int] = []
+        self.taken: list[int] = []
+        self.poses: list[tuple[float, float, float]] = []
+        self.goal: np.ndarray | None = None
+        self.expert_steps = 0
+
+
+@torch.no_grad()
+def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
+                  round_: int = 0, beta: float = 1.0, agent: MemoryAgent | None = None,
+                  learner: str = "", num_workers: int = 4, seed: int = 0,
+                  greedy: bool = False, context: str | None = None,
+                  asynchronous: bool = True, step_timeout: float = 300.0,
+                  log=print) -> dict[str, float]:
+    """Collects ``episodes`` episodes of one round into ``dataset`` (those already committed
+    for this round and ``learner`` count: a resumed round goes on where it stopped).
+
+    Args:
+        dataset: where episodes are committed.
+        config: the training episodes (``expert_action`` is switched on here).
+        episodes: the round's episodes over all workers.
+        round_: 0 for the expert's demonstrations, >= 1 for DAgger rounds.
+        beta: the probability that the expert acts at a step (``beta_schedule``).
+        agent: the learner (needed when ``beta < 1``); it acts in eval mode.
+        learner: a tag of the learner's weights, stored with each episode.
+        num_workers: env worker processes.
+        seed: of the episode streams, coin flips and sampled actions.
+        greedy: the learner's most likely action (else sampled from its policy).
+        context, asynchronous, step_timeout: as ``make_vector_env``.
+        log: progress messages (None: quiet).
+    Returns: episodes, frames, seconds, frames/s, the expert's share of steps, and the
+    success rate of the round's episodes.
+    """
+    if beta < 1.0 and agent is None:
+        raise ValueError(f"round {round_}: beta={beta} < 1 needs a learner (agent)")
+    quota = quotas(episodes, num_workers)
+    done_before = dataset.committed(round_, learner)
+    todo = [max(0, q - done_before.get(w, 0)) for w, q in enumerate(quota)]
+    stats = {"episodes": 0, "frames": 0, "successes": 0, "expert_steps": 0}
+    t0 = time.perf_counter()
+    if sum(todo) == 0:
+        return _summary(stats, t0, resumed=sum(quota))
+    if log and done_before:
+        log(f"round {round_}: resuming, {sum(done_before.values())} of {episodes} episodes "
+            "already on disk")
+    cfg = replace(config, expert_action=True)
+    envs = make_vector_env(num_workers, cfg, context=context, asynchronous=asynchronous,
+                           step_timeout=step_timeout)
+    use_agent = agent is not None and beta < 1.0
+    try:
+        skip = {w: done_before.get(w, 0) for w in range(num_workers)}
+        obs, info = envs.reset(seed=seed + ROUND_SEED * round_, options={"skip": skip})
+        streams = [_Stream(seed, round_, w, skip[w]) for w in range(num_workers)]
+        for w, s in enumerate(streams):
+            s.goal = obs["goal"][w].copy()
+        acting = None
+        if use_agent:
+            agent.eval()
+            acting = agent.begin(num_workers)
+            agent.observe(acting, torch.as_tensor(obs["rgb"]),
+                          torch.ones(num_workers, dtype=torch.bool), list(info["scene_id"]))
+        remaining = list(todo)
+        while any(remaining):
+            labels = np.asarray(info["expert_action"], np.int64)
+            actions = labels.copy()
+            expert = np.ones(num_workers, bool)
+            if use_agent:
+                step = agent.act(acting, {k: torch.as_tensor(obs[k]) for k in ("rgb", "goal")},
+                                 greedy=True)
+                probs = torch.softmax(step.logits.float(), -1).cpu().numpy()
+                for w, s in enumerate(streams):
+                    expert[w] = s.rng.random() < beta
+                    learned = (int(probs[w].argmax()) if greedy
+                               else int(s.rng.choice(len(probs[w]), p=probs[w] / probs[w].sum())))
+                    actions[w] = labels[w] if expert[w] else learned
+                # the policy's next input is the action taken, not the one it proposed
+                acting.prev_action = torch.as_tensor(actions, device=agent.device)
+            for w, s in enumerate(streams):
+                s.frames.append(np.array(obs["rgb"][w]))
+                s.labels.append(int(labels[w]))
+                s.taken.append(int(actions[w]))
+                s.poses.append(tuple(info["pose"][w]))
+                s.expert_steps += int(expert[w])
+            obs, _, term, trunc, info = envs.step(actions)
+            done = np.logical_or(term, trunc)
+            for w in np.flatnonzero(done):
+                s = streams[w]
+                if remaining[w] > 0:
+                    final = info["final_info"]
+                    rec = dataset.append(
+                        np.stack(s.frames), np.asarray(s.labels), np.asarray(s.taken),
+                        np.asarray(s.poses, np.float64), s.goal,
+                        scene_id=str(final["scene_id"][w]), episode_id=str(final["episode_id"][w]),
+                        difficulty=str(final["difficulty"][w]), goal=final["goal_pose"][w],
+                        round=round_, learner=learner,
+                        stream=int(w), seq=s.seq, success=bool(final["success"][w]),
+                        expert_share=s.expert_steps / len(s.frames))
+                    remaining[w] -= 1
+                    stats["episodes"] += 1
+                    stats["frames"] += rec.length
+                    stats["successes"] += int(rec.success)
+                    stats["expert_steps"] += s.expert_steps
+                s.start_episode(s.seq + 1)
+                s.goal = obs["goal"][w].copy()
+            if use_agent:
+                agent.observe(acting, torch.as_tensor(obs["rgb"]), torch.as_tensor(done),
+                              list(info["scene_id"]))
+            if log and done.any() and stats["episodes"] and stats["episodes"] % 100 < done.sum():
+                log(f"round {round_}: {stats['episodes']}/{sum(todo)} episodes, "
+                    f"{stats['frames'] / (time.perf_counter() - t0):.0f} frames/s")
+    finally:
+        envs.close()
+    return _summary(stats, t0, resumed=sum(quota) - sum(todo))
+
+
+def _summary(stats: dict, t0: float, resumed: int) -> dict[str, float]:
+    dt = time.perf_counter() - t0
+    n, f = stats["episodes"], stats["frames"]
+    return {"episodes": n, "frames": f, "seconds": dt, "frames_per_s": f / dt if dt else 0.0,
+            "expert_share": stats["expert_steps"] / f if f else float("nan"),
+            "success": stats["successes"] / n if n else float("nan"), "resumed": resumed}
+
+

@@ -1,0 +1,523 @@
+"""Imitation stage (not in the paper): behaviour cloning of the shortest-path expert with
+DAgger rounds, for the same agent PPO trains (``python -m memnav.lit fit --config
+configs/il/...``; fine-tune it with PPO from its checkpoint, ``--model.init_checkpoint``).
+
+Per round: collect (``memnav.lit.dagger``: round 0 the expert's episodes, round ``r`` the
+learner acting with the expert's action taken with probability ``beta ** r``) into the
+on-disk dataset (``memnav.lit.expert_data``), then ``epochs_per_round`` passes of
+cross-entropy against the oracle's action at every visited state over all of this run's
+rounds (DAgger aggregates). The policy reads what it would have read acting: columns of
+``chunk_length`` steps hold consecutive whole episodes of one worker stream, so the LSTM runs
+from each episode's start with the actions actually taken as its previous actions, and the
+memories are rebuilt by the frozen stage-1 network exactly as at act time
+(``NoveltyMemory.step`` over the stream in order: episodic memory per episode, long-term
+memory over a scene's consecutive episodes). Steps where the expert's action changes weigh
+``inflection_weight`` times more (VLN-CE: otherwise "forward" dominates); augmentation is
+drawn per view as in PPO (a goal's once per episode); an optional entropy floor keeps the
+policy from collapsing onto one action.
+
+Checkpoints have PPO's layout (``agent.*`` weights, ``hyper_parameters["model"]``), so
+``MemoryAgent.from_checkpoint``, ``python -m memnav.eval`` and ``test`` read them as they
+read stage-2 checkpoints.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, IterableDataset
+
+from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
+from memnav.envs.render import CameraConfig
+from memnav.eval.agents import PolicyAgent
+from memnav.eval.harness import eval_config, run_episodes
+from memnav.lit.callbacks import RunSummary, run_dir
+from memnav.lit.dagger import beta_schedule, collect_round
+from memnav.lit.expert_data import EpisodeRecord, ExpertDataset
+from memnav.lit.options import EvalConfig, TaskConfig, WorkerConfig, coerce
+from memnav.lit.policy_eval import PolicyEvaluation
+from memnav.models.agent import AgentConfig, MemoryAgent
+from memnav.models.memory import NoveltyMemory
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """Behaviour cloning + DAgger (not in the paper; VLN-CE's and VGM's recipes)."""
+
+    episodes: int = 1200
+    """Round 0: the expert's episodes (VGM: about 200 per training scene)."""
+    dagger_rounds: int = 2
+    """DAgger rounds after round 0 (0: plain behaviour cloning)."""
+    dagger_episodes: int = 400
+    """Episodes per DAgger round."""
+    beta: float = 0.75
+    """The expert acts with probability ``beta ** r`` in round ``r`` (VLN-CE: 0.75)."""
+    learner_greedy: bool = False
+    """DAgger's learner takes its most likely action (else it samples)."""
+    epochs_per_round: int = 2
+    """Passes over the aggregated data after each round's collection."""
+    chunk_length: int = 128
+    """Steps per training column (whole episodes; longer ones are cut at the step limit)."""
+    batch_size: int = 16
+    """Columns per optimiser step."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    inflection_weight: float = 3.2
+    """Loss weight of steps where the expert's action differs from its previous one (and
+    of each episode's first step; VLN-CE: 3.2)."""
+    entropy_floor: float = 0.0
+    """Penalise the mean entropy of the policy below this (nats; 0: off)."""
+    entropy_coef: float = 0.1
+    """Weight of the entropy-floor penalty."""
+    collect_workers: int = 4
+    """Env worker processes of the collection."""
+    data_root: str = "runs/expert_data"
+    """Where datasets live (one directory per collection setting, reused by later runs)."""
+    max_frames: int = 100_000
+    """Dataset bound in frames (49 KiB each at 4 x 64^2; the oldest episodes go first)."""
+    seed: int = 0
+    """Episode streams, DAgger's coin flips and sampled actions."""
+    val_episodes: int = 0
+    """After each round: greedy success on this many val-split episodes (the evaluation
+    options' houses and bins), the learning curve's points (0: off)."""
+
+    def __post_init__(self):
+        for name in ("episodes", "epochs_per_round", "chunk_length", "batch_size",
+                     "collect_workers", "max_frames"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"imitation.{name}: must be >= 1, got {getattr(self, name)}")
+        if self.dagger_rounds < 0 or self.dagger_episodes < 0 or self.val_episodes < 0:
+            raise ValueError("imitation.dagger_rounds, dagger_episodes, val_episodes: >= 0")
+        beta_schedule(1, self.beta)
+        if self.inflection_weight <= 0:
+            raise ValueError(f"imitation.inflection_weight: must be > 0, got "
+                             f"{self.inflection_weight}")
+
+
+def inflection_weights(labels: np.ndarray, episode_start: np.ndarray, weight: float
+                       ) -> np.ndarray:
+    """``weight`` where ``labels[t]`` differs from ``labels[t - 1]`` or an episode starts
+    (``episode_start[t]``), else 1 (VLN-CE's inflection weighting)."""
+    labels = np.asarray(labels)
+    change = np.ones(len(labels), bool)
+    change[1:] = labels[1:] != labels[:-1]
+    change |= np.asarray(episode_start, bool)
+    return np.where(change, weight, 1.0).astype(np.float32)
+
+
+def weights_hash(module: torch.nn.Module) -> str:
+    """A short hash of a module's parameters (which learner collected a DAgger round)."""
+    h = hashlib.sha256()
+    for k, v in module.state_dict().items():
+        h.update(k.encode())
+        h.update(v.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+class _Epochs(IterableDataset):
+    """One pass over the module's current data per epoch (collecting a round first when one
+    is due): batches are built in this process from the memory-mapped dataset."""
+
+    def __init__(self, module: "ImitationModule"):
+        self.module = module
+
+    def __iter__(self):
+        return self.module.epoch_batches()
+
+
+class ImitationModule(PolicyEvaluation, L.LightningModule):
+    """Args (dataclasses, or mappings of their fields as YAML gives them):
+        model: the agent (``memnav.models.agent.AgentConfig``), as PPO's.
+        imitation: the imitation stage (``ImitationConfig``).
+        task: the training episodes (``memnav.lit.options.TaskConfig``; its rewards unused).
+        workers: the env workers' options (``WorkerConfig``: context, step timeout).
+        evaluation: ``validate``/``test`` and the per-round val points (``EvalConfig``).
+    """
+
+    def __init__(self, model: AgentConfig | None = None,
+                 imitation: ImitationConfig | None = None, task: TaskConfig | None = None,
+                 workers: WorkerConfig | None = None, evaluation: EvalConfig | None = None):
+        super().__init__()
+        self.agent_config = coerce(AgentConfig, model)
+        self.il = coerce(ImitationConfig, imitation)
+        self.task = coerce(TaskConfig, task)
+        self.workers = coerce(WorkerConfig, workers)
+        self.evaluation = coerce(EvalConfig, evaluation)
+        if self.agent_config.aux_head:
+            raise ValueError("model.aux_head: the imitation stage has no auxiliary labels; "
+                             "train the aux head in PPO fine-tuning")
+        self.save_hyperparameters({"model": asdict(self.agent_config),
+                                   "imitation": asdict(self.il), "task": asdict(self.task),
+                                   "workers": asdict(self.workers),
+                                   "evaluation": asdict(self.evaluation)})
+        self.agent = MemoryAgent(self.agent_config)
+        self.rounds: dict[int, str] = {}
+        """Rounds collected so far: {round: learner tag} (the data this run trains on)."""
+        self.curve: list[dict] = []
+        """Per round: frames so far, val success/SPL (``val_episodes``), train accuracy."""
+        self._dataset: ExpertDataset | None = None
+        self._cache: dict | None = None
+
+    @property
+    def policy(self):
+        return self.agent.policy
+
+    def method_name(self) -> str:
+        return super().method_name() + " [imitation]"
+
+    # ------------------------------------------------------------------ data
+
+    def env_config(self) -> ImageNavConfig:
+        c = self.agent_config
+        return self.task.env_config(CameraConfig(views=c.views, height=c.size, width=c.size))
+
+    def data_settings(self) -> dict:
+        """What decides the collected episodes (the dataset directory is named by it)."""
+        cfg = self.env_config()
+        return {"scenes": list(cfg.scenes), "episodes_per_scene": cfg.episodes_per_scene,
+                "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
+                "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
+                "workers": self.il.collect_workers, "seed": self.il.seed,
+                "motion": asdict(cfg.motion), "grid": asdict(cfg.grid)}
+
+    @property
+    def dataset(self) -> ExpertDataset:
+        if self._dataset is None:
+            c = self.agent_config
+            self._dataset = ExpertDataset.open(self.il.data_root, self.data_settings(),
+                                               (c.views, c.size, c.size, 3), self.il.max_frames)
+        return self._dataset
+
+    def collect(self, round_: int) -> dict:
+        """Collects (or completes) round ``round_`` with the current weights."""
+        learner = "" if round_ == 0 else self.rounds.get(round_) or weights_hash(self.policy)
+        beta = beta_schedule(round_, self.il.beta)
+        n = self.il.episodes if round_ == 0 else self.il.dagger_episodes
+        w = self.workers
+        context = None if w.vector_context == "sync" else w.vector_context
+        training = self.agent.training
+        stats = collect_round(self.dataset, self.env_config(), n, round_, beta,
+                              agent=None if round_ == 0 else self.agent, learner=learner,
+                              num_workers=self.il.collect_workers,
+                              seed=self.il.seed, greedy=self.il.learner_greedy,
+                              context=context, asynchronous=w.vector_context != "sync",
+                              step_timeout=w.env_step_timeout)
+        self.agent.train(training)
+        self.rounds[round_] = learner
+        self._cache = None
+        print(f"imitation round {round_} (beta {beta:.2f}): {stats['episodes']} episodes, "
+              f"{stats['frames']} frames in {stats['seconds']:.0f} s "
+              f"({stats['frames_per_s']:.0f} frames/s), success {stats['success']:.2f}"
+              + (f", {stats['resumed']} resumed from disk" if stats["resumed"] else ""))
+        return stats
+
+    def episodes(self) -> list[EpisodeRecord]:
+        """This run's episodes, by round, worker stream and position in the stream."""
+        eps = self.dataset.episodes(self.rounds)
+        return sorted(eps, key=lambda r: (r.round, r.stream, r.seq))
+
+    @torch.no_grad()
+    def _build_cache(self) -> dict:
+        """Per-frame inputs that do not change during training: a global frame order, the
+        frozen stage-1 embeddings and the memory contents as frame indices (replayed in
+        stream order), frozen features where the encoder is frozen and nothing augments."""
+        ds, eps = self.dataset, self.episodes()
+        offsets = np.cumsum([0] + [r.length for r in eps])
+        pos = np.concatenate([np.arange(r.start, r.stop) for r in eps])
+        cache = {"episodes": eps, "offsets": offsets, "pos": pos}
+        agent = self.agent
+        agent.eval()
+        dev = self.device
+
+        def encode(fn, rows) -> torch.Tensor:
+            out = [fn(torch.from_numpy(np.asarray(rows[k:k + 256])).to(dev)).cpu()
+                   for k in range(0, len(rows), 256)]
+            return torch.cat(out)
+
+        goals = np.stack([ds.goal(r) for r in eps])
+        if agent.reach is not None:
+            cache["emb"] = encode(agent.reach.embed, _Rows(ds.frames, pos))
+            cache["goal_emb"] = encode(agent.reach.embed, goals)
+        if agent.caches_features:
+            cache["feats"] = encode(agent.policy.encode_views, _Rows(ds.frames, pos))
+            cache["goal_feats"] = encode(agent.policy.encode_views, goals)
+        if agent.config.memory != "none":
+            cache["memory"] = self._replay_memories(eps, offsets, cache["emb"])
+        agent.train()
+        return cache
+
+    def _replay_memories(self, eps: list[EpisodeRecord], offsets: np.ndarray,
+                         emb: torch.Tensor) -> np.ndarray:
+        """``(frames, slots)`` global indices of the frames each memory slot holds after
+        observing each frame (-1: empty), from ``NoveltyMemory.step`` over every worker
+        stream in order, all streams stepped together."""
+        streams: dict[tuple[int, int], list[int]] = {}
+        for k, r in enumerate(eps):
+            streams.setdefault((r.round, r.stream), []).append(k)
+        cols = list(streams.values())
+        n = len(cols)
+        cfg = self.agent.config.memory_config()
+        mem = NoveltyMemory(self.agent.reach, n, cfg, "cpu")
+        bufs = [mem.episodic] + ([mem.long_term] if mem.long_term is not None else [])
+        names = ("episodic", "long_term")
+        held = [np.full((n, b.capacity), -1, np.int64) for b in bufs]
+        out = np.full((int(offsets[-1]), sum(b.capacity for b in bufs)), -1, np.int64)
+        # per column: the global frame ids in stream order, the episode starts and scenes
+        frames = [np.concatenate([np.arange(offsets[k], offsets[k + 1]) for k in c]) for c in cols]
+        starts = [np.concatenate([np.arange(eps[k].length) == 0 for k in c]) for c in cols]
+        scenes = [[eps[k].scene_id for k in c for _ in range(eps[k].length)] for c in cols]
+        last_scene: list[str | None] = [None] * n
+        for t in range(max(len(f) for f in frames)):
+            live = np.array([t < len(f) for f in frames])
+            g = np.array([f[t] if t < len(f) else 0 for f in frames])
+            start = torch.tensor([bool(s[t]) if t < len(s) else False for s in starts])
+            switch = torch.zeros(n, dtype=torch.bool)
+            for i in np.flatnonzero(live):
+                switch[i] = scenes[i][t] != last_scene[i]
+                last_scene[i] = scenes[i][t]
+            res = mem.step(None, start, switch, embedding=emb[torch.as_tensor(g)])
+            held[0][start.numpy()] = -1
+            if len(held) > 1:
+                held[1][switch.numpy()] = -1
+            for h, name in zip(held, names):
+                rows = np.flatnonzero(res[f"{name}_stored"].numpy())
+                h[rows, res[f"{name}_slot"].numpy()[rows]] = g[rows]
+            row = np.concatenate(held, 1)
+            out[g[live]] = row[live]
+        return out
+
+    def epoch_batches(self):
+        """Collects the round this epoch starts (if any), then yields its batches."""
+        e = self.il.epochs_per_round
+        round_ = self.current_epoch // e
+        if self.current_epoch % e == 0 and round_ <= self.il.dagger_rounds \
+                and round_ not in self.rounds:  # a resumed run has its rounds recorded
+            self.collect(round_)
+        if self._cache is None:
+            self._cache = self._build_cache()
+        chunks = self._chunks(np.random.default_rng([self.il.seed, self.current_epoch]))
+        b = self.il.batch_size
+        for k in range(0, len(chunks), b):
+            yield self._batch(chunks[k:k + b])
+
+    def _chunks(self, rng: np.random.Generator) -> list[list[int]]:
+        """Consecutive whole episodes of one stream, up to ``chunk_length`` frames each,
+        shuffled."""
+        eps, L_ = self._cache["episodes"], self.il.chunk_length
+        chunks, cur, size, key = [], [], 0, None
+        for k, r in enumerate(eps):
+            n = min(r.length, L_)
+            if cur and (size + n > L_ or (r.round, r.stream) != key):
+                chunks.append(cur)
+                cur, size = [], 0
+            cur.append(k)
+            size += n
+            key = (r.round, r.stream)
+        if cur:
+            chunks.append(cur)
+        order = rng.permutation(len(chunks))
+        return [chunks[i] for i in order]
+
+    def _batch(self, chunks: list[list[int]]) -> dict[str, torch.Tensor]:
+        """Tensors ``(T, B, ...)`` of the columns ``chunks`` (padding: weight 0)."""
+        c, ds = self._cache, self.dataset
+        T, B, A = self.il.chunk_length, len(chunks), self.policy.config.num_actions
+        g = np.full((T, B), -1, np.int64)  # global frame ids
+        ep = np.zeros((T, B), np.int64)  # episode (index into the cache's list)
+        start = np.zeros((T, B), bool)
+        for b, chunk in enumerate(chunks):
+            t = 0
+            for k in chunk:
+                n = min(c["episodes"][k].length, T - t)
+                g[t:t + n, b] = np.arange(c["offsets"][k], c["offsets"][k] + n)
+                ep[t:t + n, b] = k
+                start[t, b] = True
+                t += n
+            if t < T:
+                start[t, b] = True  # padding starts a dummy episode
+        valid = g >= 0
+        gv = g[valid]
+        pos = c["pos"][gv]
+        labels = np.zeros((T, B), np.int64)
+        taken = np.zeros((T, B), np.int64)
+        labels[valid] = ds.labels[pos]
+        taken[valid] = ds.taken[pos]
+        prev = np.full((T, B), A, np.int64)
+        prev[1:] = np.where(start[1:], A, taken[:-1])
+        weight = np.zeros((T, B), np.float32)
+        for b in range(B):
+            weight[:, b] = inflection_weights(labels[:, b], start[:, b],
+                                              self.il.inflection_weight)
+        weight[~valid] = 0.0
+        out = {"valid": torch.from_numpy(valid), "frame_pos": torch.from_numpy(pos),
+               "episode": torch.from_numpy(ep), "labels": torch.from_numpy(labels),
+               "prev_action": torch.from_numpy(prev),
+               "not_done": torch.from_numpy((~start).astype(np.float32)),
+               "weight": torch.from_numpy(weight)}
+        eps_used = sorted({k for chunk in chunks for k in chunk})
+        out["episodes"] = torch.as_tensor(eps_used)
+        if "feats" not in c:
+            out["rgb"] = torch.from_numpy(np.asarray(ds.frames[np.sort(pos)]))
+            out["rgb_order"] = torch.from_numpy(np.argsort(np.argsort(pos)))
+            out["goal"] = torch.from_numpy(np.stack([ds.goal(c["episodes"][k])
+                                                     for k in eps_used]))
+        if "memory" in c:
+            idx = np.full((T, B, c["memory"].shape[1]), -1, np.int64)
+            idx[valid] = c["memory"][gv]
+            out["memory_index"] = torch.from_numpy(idx)
+        out["global"] = torch.from_numpy(g)
+        return out
+
+    # ------------------------------------------------------------------ learning
+
+    def forward_batch(self, batch: dict[str, torch.Tensor]):
+        """Logits ``(T, B, A)`` of a batch, the policy reading what it read acting."""
+        c, agent, pol = self._cache, self.agent, self.policy
+        valid, g, ep = batch["valid"], batch["global"], batch["episode"]
+        T, B = valid.shape
+        dev = self.device
+        gv = g[valid].cpu()
+        eps_used = batch["episodes"].cpu()
+        local = torch.full((int(eps_used.max()) + 1,), -1, dtype=torch.long)
+        local[eps_used] = torch.arange(len(eps_used))
+        ep_local = local[ep.cpu()].to(dev)
+        if "feats" in c:
+            fv = c["feats"][gv].to(dev)
+            gf = c["goal_feats"][eps_used].to(dev)
+        else:
+            rgb = batch["rgb"][batch["rgb_order"]]  # back in the order of ``gv``
+            fv = pol.encode_views(agent._augmented(rgb))
+            gf = pol.encode_views(agent._augmented(batch["goal"]))
+        d = fv.shape[1:]
+        feats = torch.zeros(T, B, *d, device=dev, dtype=fv.dtype)
+        feats[valid] = fv
+        goal_feats = gf[ep_local.clamp(min=0)]
+        memory = score = None
+        if "memory_index" in batch:
+            idx = batch["memory_index"]
+            mask = idx >= 0
+            emb = c["emb"].to(dev)[idx.clamp(min=0)]
+            n_ep = self.agent.config.memory_config().episodic_capacity
+            kind = torch.zeros_like(idx)
+            kind[..., n_ep:] = 1
+            memory = (emb * mask[..., None], mask, kind)
+        if agent.config.goal_reachability:
+            e_obs = torch.zeros(T, B, c["emb"].shape[1], device=dev)
+            e_obs[valid] = c["emb"][gv].to(dev)
+            e_goal = c["goal_emb"].to(dev)[eps_used][ep_local.clamp(min=0)]
+            score = torch.sigmoid(agent.reach.logits(e_obs, e_goal))
+        state = pol.initial_state(B, dev)
+        shape = feats.new_zeros(1).expand(T, B, 1, 1, 1, 1)  # features given: shapes only
+        logits, _, _, _ = pol(shape, shape, batch["prev_action"], state, batch["not_done"],
+                              memory, score, features=(feats, goal_feats))
+        return logits
+
+    def training_step(self, batch, batch_idx):
+        logits = self.forward_batch(batch)
+        w = batch["weight"]
+        ce = torch.nn.functional.cross_entropy(logits.flatten(0, 1), batch["labels"].flatten(),
+                                               reduction="none").view_as(w)
+        loss = (w * ce).sum() / w.sum()
+        valid = batch["valid"]
+        logp = torch.log_softmax(logits, -1)
+        entropy = -(logp.exp() * logp).sum(-1)[valid].mean()
+        if self.il.entropy_floor > 0:
+            loss = loss + self.il.entropy_coef * torch.relu(self.il.entropy_floor - entropy)
+        acc = (logits.argmax(-1) == batch["labels"])[valid].float().mean()
+        n = int(valid.sum())
+        self.log("train/loss", loss, prog_bar=True, batch_size=n)
+        self.log("train/accuracy", acc, prog_bar=True, batch_size=n)
+        self.log("train/entropy", entropy, batch_size=n)
+        self.log("frames", float(self.dataset_frames()), batch_size=n)
+        return loss
+
+    def dataset_frames(self) -> int:
+        return int(self._cache["offsets"][-1]) if self._cache else 0
+
+    def on_train_epoch_end(self):
+        e = self.il.epochs_per_round
+        if (self.current_epoch + 1) % e:
+            return
+        round_ = self.current_epoch // e
+        point = {"round": round_, "frames": self.dataset_frames(),
+                 "train_accuracy": _float(self.trainer.callback_metrics.get("train/accuracy"))}
+        if self.il.val_episodes:
+            point.update(self.val_point())
+            self.log("val/success", point["val_success"])
+            self.log("val/spl", point["val_spl"])
+        self.curve.append(point)
+        print(f"imitation round {round_} trained: {point}")
+        if round_ >= self.il.dagger_rounds:
+            self.trainer.should_stop = True
+
+    def val_point(self) -> dict[str, float]:
+        """Greedy success and SPL on the first ``val_episodes`` val-split episodes."""
+        cfg = self._eval_config("val")
+        env = ImageNavEnv(cfg)
+        training = self.agent.training
+        try:
+            res = run_episodes(PolicyAgent(self.agent, greedy=True, seed=0), env,
+                               self.il.val_episodes, seed=self.evaluation.seed,
+                               trajectories=False)
+        finally:
+            env.close()
+            self.agent.train(training)
+        return {"val_success": float(np.mean([r["success"] for r in res])),
+                "val_spl": float(np.mean([r["spl"] for r in res])),
+                "val_episodes": len(res)}
+
+    def on_fit_end(self):
+        if not (self.curve and self.trainer.is_global_zero):
+            return
+        for cb in self.trainer.callbacks:
+            if isinstance(cb, RunSummary):
+                cb.extra.update({"imitation_curve": self.curve,
+                                 "frames_total": self.dataset_frames(),
+                                 "dataset": str(self.dataset.path)})
+
+    def train_dataloader(self):
+        return DataLoader(_Epochs(self), batch_size=None)
+
+    def configure_optimizers(self):
+        params = [p for p in self.policy.parameters() if p.requires_grad]
+        return torch.optim.Adam(params, lr=self.il.lr)
+
+    # ------------------------------------------------------------------ checkpoints
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        """What ``MemoryAgent.from_checkpoint`` needs (as PPO's) and the rounds collected."""
+        reach = self.agent.reach
+        checkpoint["memnav"] = {
+            "reachability_net": None if reach is None else dict(reach.args),
+            "encoder_norm": self.policy.config.norm, "env_steps": 0,
+            "imitation_rounds": {str(k): v for k, v in self.rounds.items()},
+            "imitation_curve": self.curve}
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        extra = checkpoint.get("memnav") or {}
+        self.rounds = {int(k): v for k, v in extra.get("imitation_rounds", {}).items()}
+        self.curve = list(extra.get("imitation_curve", []))
+
+
+class _Rows:
+    """``frames[pos[k]]`` for slices ``k``, read lazily from a memmap."""
+
+    def __init__(self, frames: np.ndarray, pos: np.ndarray):
+        self.frames, self.pos = frames, pos
+
+    def __len__(self) -> int:
+        return len(self.pos)
+
+    def __getitem__(self, s: slice) -> np.ndarray:
+        return np.asarray(self.frames[self.pos[s]])
+
+
+def _float(v) -> float:
+    return float(v) if v is not None else math.nan

@@ -1,0 +1,179 @@
+"""The imitation stage: inflection weights, the beta schedule, the on-disk expert dataset
+(bounded, crash-safe, resumable), DAgger collection labelled by the oracle, and a short fit
+that learns to navigate a small house."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from memnav.envs.episodes import Episode
+from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
+from memnav.envs.motion import Pose
+from memnav.envs.oracle import follower_for
+from memnav.envs.render import CameraConfig
+from memnav.lit.dagger import beta_schedule, collect_round, quotas
+from memnav.lit.expert_data import ExpertDataset
+from memnav.lit.imitation import inflection_weights
+
+ROOT = Path(__file__).resolve().parents[1]
+CORRIDOR = str(ROOT / "assets/scenes/corridor_house.json")
+PANO = (4, 16, 16, 3)
+
+
+def corridor_config(**kw) -> ImageNavConfig:
+    base = dict(scenes=(CORRIDOR,), episodes_per_scene=50, difficulties=("easy",),
+                max_steps=60, camera=CameraConfig(views=4, height=16, width=16))
+    return ImageNavConfig(**{**base, **kw})
+
+
+def test_inflection_weights_on_a_hand_made_sequence():
+    # F F L L F S | F R : changes at 2, 4, 5; episode starts at 0 and 6 (7 changes too)
+    labels = np.array([1, 1, 2, 2, 1, 0, 1, 3])
+    starts = np.array([1, 0, 0, 0, 0, 0, 1, 0], bool)
+    w = inflection_weights(labels, starts, 3.2)
+    np.testing.assert_allclose(w, [3.2, 1, 3.2, 1, 3.2, 3.2, 3.2, 3.2])
+    # an episode start weighs even when the label repeats the previous episode's last one
+    w = inflection_weights(np.array([1, 1, 1]), np.array([1, 0, 1], bool), 2.0)
+    np.testing.assert_allclose(w, [2, 1, 2])
+
+
+def test_beta_schedule_and_quotas():
+    assert beta_schedule(0, 0.5) == 1.0
+    assert [beta_schedule(r, 0.75) for r in (1, 2, 3)] == pytest.approx([0.75, 0.5625, 0.421875])
+    with pytest.raises(ValueError, match="beta"):
+        beta_schedule(1, 1.5)
+    assert quotas(10, 4) == [3, 3, 2, 2] and sum(quotas(7, 3)) == 7
+
+
+def _episode(ds: ExpertDataset, length: int, k: int, **kw):
+    frames = np.full((length, *PANO), k % 255, np.uint8)
+    meta = dict(scene_id="s", episode_id=f"e{k}", difficulty="easy", goal=[0, 0, 0], round=0,
+                learner="", stream=0, seq=k, success=True, expert_share=1.0)
+    meta.update(kw)
+    return ds.append(frames, np.full(length, k % 4), np.full(length, k % 4),
+                     np.zeros((length, 3), np.float32), frames[0], **meta)
+
+
+def test_dataset_is_a_ring_of_whole_episodes(tmp_path):
+    ds = ExpertDataset(tmp_path / "d", PANO, max_frames=20, max_episodes=100)
+    for k, n in enumerate([6, 6, 6]):
+        _episode(ds, n, k)
+    assert [r.episode_id for r in ds.episodes()] == ["e0", "e1", "e2"] and ds.num_frames == 18
+    rec = _episode(ds, 5, 3)  # does not fit at 18: written from 0, dropping e0 only
+    assert rec.start == 0 and [r.episode_id for r in ds.episodes()] == ["e1", "e2", "e3"]
+    _episode(ds, 4, 4)  # 5..9 overlaps e1 (6..12)
+    assert [r.episode_id for r in ds.episodes()] == ["e2", "e3", "e4"]
+    assert ds.num_frames <= 20 and (ds.frames[5:9] == 4).all() and (ds.frames[0:5] == 3).all()
+    reopened = ExpertDataset(tmp_path / "d", PANO, max_frames=20, max_episodes=100)
+    assert [r.episode_id for r in reopened.episodes()] == ["e2", "e3", "e4"]
+    # goal slots bound the episodes too
+    small = ExpertDataset(tmp_path / "g", PANO, max_frames=100, max_episodes=2)
+    for k in range(3):
+        _episode(small, 2, k)
+    assert [r.episode_id for r in small.episodes()] == ["e1", "e2"]
+    assert (small.goal(small.episodes()[0]) == 1).all()
+    with pytest.raises(ValueError, match="does not fit"):
+        _episode(ds, 21, 9)
+    with pytest.raises(ValueError, match="other settings"):
+        ExpertDataset(tmp_path / "d", PANO, max_frames=40)
+
+
+def test_dataset_ignores_a_torn_line_and_uncommitted_frames(tmp_path):
+    ds = ExpertDataset(tmp_path / "d", PANO, max_frames=50)
+    for k in range(2):
+        _episode(ds, 5, k)
+    ds.frames[10:15] = 77  # an episode in flight: frames written, never committed
+    with open(tmp_path / "d" / "index.jsonl", "a") as fh:
+        fh.write('{"n": 2, "start": 10, "len')  # killed mid-append
+    again = ExpertDataset(tmp_path / "d", PANO, max_frames=50)
+    assert [r.episode_id for r in again.episodes()] == ["e0", "e1"]
+    rec = _episode(again, 3, 5)  # the free space is reused
+    assert rec.start == 10 and (again.frames[10:13] == 5).all()
+
+
+def test_collected_labels_are_the_oracles_at_the_stored_states(tmp_path):
+    """Round 0 (expert) and a DAgger round with an untrained learner: every stored label is
+    the oracle's action at the stored pose (re-queried), every stored frame re-renders from
+    it, and the expert's episodes all succeed."""
+    from memnav.models.agent import AgentConfig, MemoryAgent
+
+    cfg = corridor_config()
+    ds = ExpertDataset(tmp_path / "d", PANO, max_frames=5000)
+    s0 = collect_round(ds, cfg, 6, num_workers=2, asynchronous=False, log=None)
+    assert s0["episodes"] == 6 and s0["success"] == 1.0 and s0["expert_share"] == 1.0
+    agent = MemoryAgent(AgentConfig(backbone="small", size=16, hidden=32, head_hidden=32,
+                                    augment=False))
+    s1 = collect_round(ds, cfg, 4, round_=1, beta=0.5, agent=agent, learner="x",
+                       num_workers=2, asynchronous=False, log=None)
+    assert s1["episodes"] == 4 and 0.2 < s1["expert_share"] < 0.8
+    env = ImageNavEnv(cfg)
+    checked = 0
+    for rec in ds.episodes():
+        poses = ds.poses[rec.start:rec.stop]
+        ep = Episode(rec.episode_id, rec.scene_id, tuple(map(float, poses[0])),
+                     tuple(rec.goal), 0.0, rec.difficulty)
+        env.reset(options={"episode": ep})
+        follower = follower_for(env)
+        np.testing.assert_array_equal(env._goal_obs, ds.goal(rec))
+        for t in range(rec.length):
+            pose = Pose(*map(float, poses[t]))
+            assert ds.labels[rec.start + t] == follower.act(pose), (rec.episode_id, t)
+            np.testing.assert_array_equal(env._panorama(pose), ds.frames[rec.start + t])
+            checked += 1
+        if rec.round == 0:  # the expert's actions were taken
+            np.testing.assert_array_equal(ds.labels[rec.start:rec.stop],
+                                          ds.taken[rec.start:rec.stop])
+    env.close()
+    assert checked == ds.num_frames > 50
+    assert ds.committed(1, "x") == {0: 2, 1: 2} and ds.committed(1, "other") == {}
+
+
+KILL_AFTER = """
+import os, signal, sys
+import numpy as np
+from memnav.lit import expert_data
+from memnav.lit.dagger import collect_round
+sys.path.insert(0, {tests!r})
+from test_imitation import corridor_config, PANO
+real = expert_data.ExpertDataset.append
+calls = []
+def append(self, frames, *a, **kw):
+    calls.append(1)
+    if len(calls) == 4:  # mid-write: the frames land, the index line never does
+        self.frames[self._cursor:self._cursor + len(frames)] = frames
+        self.frames.flush()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return real(self, frames, *a, **kw)
+expert_data.ExpertDataset.append = append
+ds = expert_data.ExpertDataset({path!r}, PANO, max_frames=5000)
+collect_round(ds, corridor_config(), 8, num_workers=2, asynchronous=False, seed=3, log=None)
+"""
+
+
+def test_a_killed_collection_resumes_to_the_same_data(tmp_path):
+    code = KILL_AFTER.format(tests=str(Path(__file__).parent), path=str(tmp_path / "killed"))
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == -9, proc.stderr[-2000:]
+    killed = ExpertDataset(tmp_path / "killed", PANO, max_frames=5000)
+    assert len(killed) == 3  # the fourth was in flight
+    stats = collect_round(killed, corridor_config(), 8, num_workers=2, asynchronous=False,
+                          seed=3, log=None)
+    assert stats["resumed"] == 3 and stats["episodes"] == 5
+    fresh = ExpertDataset(tmp_path / "fresh", PANO, max_frames=5000)
+    collect_round(fresh, corridor_config(), 8, num_workers=2, asynchronous=False, seed=3,
+                  log=None)
+
+    def by_stream(ds):
+        return {(r.stream, r.seq): (r.episode_id, ds.labels[r.start:r.stop].tolist(),
+                                    ds.frames[r.start:r.stop].tobytes())
+                for r in ds.episodes()}
+
+    a, b = by_stream(killed), by_stream(fresh)
+    assert a.keys() == b.keys() and len(a) == 8
+    assert all(a[k] == b[k] for k in a)
