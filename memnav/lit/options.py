@@ -48,13 +48,31 @@ class PPOConfig:
     """Weight of the auxiliary loss of the agent's ``aux_head`` (0: none; not in the paper)."""
     max_env_steps: int | None = None
     """Stop after this many env steps over all ranks (paper: 500M)."""
+    critic_warmup_updates: int = 0
+    """First updates training only the critic head, on the value loss (PIRLNav; 0: none)."""
+    actor_warmup_updates: int = 0
+    """Then updates over which the lr of all but the critic ramps from 0 to ``lr`` (PIRLNav)."""
+    reinit_critic: bool = False
+    """Redraw the critic head after loading ``init_checkpoint`` (PIRLNav's fresh critic)."""
 
     def __post_init__(self):
         if self.aux_coef < 0:
             raise ValueError(f"aux_coef must be >= 0, got {self.aux_coef}")
+        for name in ("critic_warmup_updates", "actor_warmup_updates"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.num_envs % self.num_minibatches:
             raise ValueError(f"num_envs={self.num_envs} must be divisible by "
                              f"num_minibatches={self.num_minibatches}")
+
+    def actor_lr_scale(self, update: int) -> float:
+        """The lr of all but the critic in update ``update`` (0-based), as a fraction of
+        ``lr``: 0 in the critic warm-up, k / ``actor_warmup_updates`` in the actor warm-up's
+        k-th update (k = 1, 2, ...), then 1."""
+        k = update - self.critic_warmup_updates + 1
+        if k <= 0:
+            return 0.0
+        return min(1.0, k / self.actor_warmup_updates) if self.actor_warmup_updates else 1.0
 
 
 @dataclass(frozen=True)

@@ -10,13 +10,21 @@ update time (paper §V-A). Under DDP every rank runs its own envs and the same n
 backward passes; Lightning all-reduces the gradients (DD-PPO). Lightning's ``global_step``
 (and so ``max_steps``) counts optimiser steps: ``ppo_epochs * num_minibatches`` per update.
 Logged per update: the means over all its minibatches of the losses, entropy, ratio, clip
-fraction and ``approx_kl`` (CleanRL's ``(ratio - 1) - log ratio``).
+fraction and ``approx_kl`` (CleanRL's ``(ratio - 1) - log ratio``), and the actor side's
+learning rate ``actor_lr``.
+
+Fine-tuning (PIRLNav, Ramrakhya et al. 2023): ``init_checkpoint`` starts the policy from an
+imitation (or any stage-2) checkpoint; ``ppo.critic_warmup_updates`` then train the critic
+head alone on the frozen actor's rollouts, and ``ppo.actor_warmup_updates`` ramp the learning
+rate of everything else up from 0, so an untrained critic's first advantages do not wreck the
+imitation policy.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import pickle
 import random
 import time
 from dataclasses import asdict
@@ -24,6 +32,7 @@ from dataclasses import asdict
 import lightning as L
 import numpy as np
 import torch
+from torch import nn
 from torch.distributions import Categorical
 from torch.utils.data import DataLoader, IterableDataset
 
@@ -43,6 +52,40 @@ def _np_state_to_list() -> list:
     return [name, keys.tolist(), int(pos), int(has_gauss), float(cached)]
 
 
+ARCHITECTURE = ("backbone", "size", "views", "hidden", "head_hidden", "memory",
+                "goal_reachability", "view_similarity", "aux_head")
+"""The ``AgentConfig`` fields an ``init_checkpoint`` must share with the agent it initialises."""
+
+
+def init_policy_weights(path: str, config: AgentConfig) -> dict[str, torch.Tensor]:
+    """The ``ActorCritic`` weights (``agent.policy.*``, prefix removed) of the Lightning
+    checkpoint ``path`` (stage 2's or imitation's), after checking that its
+    ``hyper_parameters["model"]`` (where present) has ``config``'s ``ARCHITECTURE``."""
+    expected = ("expected a stage-2 (PPO) or imitation checkpoint: a Lightning checkpoint whose "
+                "state_dict holds agent.* weights")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except OSError as e:
+        raise ValueError(f"init_checkpoint {path}: {e.strerror or e}; {expected}") from e
+    except (EOFError, RuntimeError, ValueError, pickle.UnpicklingError) as e:
+        # not torch's message: its advice to load with weights_only=False does not apply
+        raise ValueError(f"init_checkpoint {path}: not a readable checkpoint "
+                         f"({type(e).__name__}); {expected}") from None
+    sd = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
+    if not isinstance(sd, dict) or not any(k.startswith("agent.policy.") for k in sd):
+        raise ValueError(f"init_checkpoint {path}: no agent.policy.* weights; {expected}")
+    hp = ckpt.get("hyper_parameters")
+    model = hp.get("model") if isinstance(hp, dict) else None
+    if isinstance(model, dict):
+        for name in ARCHITECTURE:
+            if name in model and model[name] != getattr(config, name):
+                raise ValueError(f"init_checkpoint {path}: its model.{name} is {model[name]!r}, "
+                                 f"this agent's {getattr(config, name)!r} (the architectures "
+                                 "must match)")
+    return {k.removeprefix("agent.policy."): v for k, v in sd.items()
+            if k.startswith("agent.policy.")}
+
+
 class _Updates(IterableDataset):
     def __iter__(self):
         while True:
@@ -56,11 +99,17 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         task: training episodes and reward (``TaskConfig``).
         workers: env worker processes (``WorkerConfig``).
         evaluation: ``validate``/``test`` (``EvalConfig``).
+        init_checkpoint: a Lightning checkpoint whose ``state_dict`` holds ``agent.*``
+            weights (stage 2's ``PPOModule`` or imitation's) to start the policy from (its
+            ``ARCHITECTURE`` fields must match ``model``); the frozen reachability network
+            still comes from ``model.reachability_checkpoint``, and ``ppo.reinit_critic``
+            then redraws the critic head. Initialisation only: ``--ckpt_path`` (resuming)
+            restores every weight after it.
     """
 
     def __init__(self, model: AgentConfig | None = None, ppo: PPOConfig | None = None,
                  task: TaskConfig | None = None, workers: WorkerConfig | None = None,
-                 evaluation: EvalConfig | None = None):
+                 evaluation: EvalConfig | None = None, init_checkpoint: str | None = None):
         super().__init__()
         self.agent_config = coerce(AgentConfig, model)
         self.ppo = coerce(PPOConfig, ppo)
@@ -71,12 +120,28 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
             raise ValueError("ppo.aux_coef > 0 and model.aux_head go together (the loss and the "
                              f"head it trains): got aux_coef={self.ppo.aux_coef}, "
                              f"aux_head={self.agent_config.aux_head}")
+        init = None if init_checkpoint is None else str(init_checkpoint)
         # plain dicts: checkpoints load with torch.load(weights_only=True)
         self.save_hyperparameters({"model": asdict(self.agent_config), "ppo": asdict(self.ppo),
                                    "task": asdict(self.task), "workers": asdict(self.workers),
-                                   "evaluation": asdict(self.evaluation)})
+                                   "evaluation": asdict(self.evaluation),
+                                   "init_checkpoint": init})
         self.automatic_optimization = False
+        # read (and checked) before the agent is built: a wrong file fails fast
+        weights = None if init is None else init_policy_weights(init, self.agent_config)
         self.agent = MemoryAgent(self.agent_config)
+        if weights is not None:
+            try:
+                self.policy.load_state_dict(weights)
+            except RuntimeError as e:  # missing, unexpected or misshapen keys
+                raise ValueError(f"init_checkpoint {init}: its policy weights do not fit this "
+                                 f"agent: {e}") from e
+            if self.ppo.reinit_critic:
+                for layer in self.policy.critic.modules():
+                    if isinstance(layer, nn.Linear):
+                        layer.reset_parameters()
+        self.updates = 0
+        """PPO updates done (checkpointed: the warm-up schedule goes on after a resume)."""
         self.env_steps = 0
         self.stats = new_stats()
         """Rolling episode metrics (last 100 episodes) of the training envs."""
@@ -186,24 +251,34 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         return loss, stats
 
     def update(self, ro: RolloutBuffer) -> dict[str, float]:
-        """The PPO epochs over one rollout; the means of every minibatch's statistics."""
+        """The PPO epochs over one rollout; the means of every minibatch's statistics and the
+        actor side's learning rate. In the critic warm-up only ``policy.critic`` moves."""
         p = self.ppo
         adv, ret = ro.compute_returns_and_advantage(p.gamma, p.gae_lambda)
         opt = self.optimizers()
+        groups = opt.optimizer.param_groups
+        if len(groups) == 2:  # (actor side, critic): the warm-ups' schedule
+            groups[0]["lr"] = p.lr * p.actor_lr_scale(self.updates)
+        frozen = groups[0]["params"] if self.updates < p.critic_warmup_updates else []
         sums: dict[str, float] = {}
         count = 0
         for _ in range(p.ppo_epochs):
             for envs in torch.randperm(p.num_envs, device=self.device).chunk(p.num_minibatches):
                 loss, stats = self.ppo_loss(ro, envs, adv, ret)
                 opt.zero_grad()
+                # the whole loss (under DDP every parameter takes part in each backward); the
+                # critic head's gradient is the value loss's alone
                 self.manual_backward(loss)
+                for q in frozen:  # no gradient: Adam skips the parameter, its moments too
+                    q.grad = None
                 self.clip_gradients(opt, gradient_clip_val=p.max_grad_norm,
                                     gradient_clip_algorithm="norm")
                 opt.step()
                 for k, v in stats.items():
                     sums[k] = sums.get(k, 0.0) + float(v.detach())
                 count += 1
-        return {k: v / count for k, v in sums.items()}
+        self.updates += 1
+        return {**{k: v / count for k, v in sums.items()}, "actor_lr": float(groups[0]["lr"])}
 
     def training_step(self, batch, batch_idx):
         p = self.ppo
@@ -241,7 +316,8 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         architecture (the optimiser, loops and weights are Lightning's)."""
         reach = self.agent.reach
         checkpoint["memnav"] = {
-            "env_steps": self.env_steps, "stats": {k: list(q) for k, q in self.stats.items()},
+            "env_steps": self.env_steps, "updates": self.updates,
+            "stats": {k: list(q) for k, q in self.stats.items()},
             "reachability_net": None if reach is None else dict(reach.args),
             "encoder_norm": self.policy.config.norm,
             # plain types only: checkpoints must load with torch.load(weights_only=True)
@@ -253,6 +329,8 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         if not extra:
             return
         self.env_steps = int(extra["env_steps"])
+        per_update = self.ppo.ppo_epochs * self.ppo.num_minibatches  # checkpoints before "updates"
+        self.updates = int(extra.get("updates", checkpoint.get("global_step", 0) // per_update))
         for k, values in extra["stats"].items():
             self.stats[k].extend(values)
         torch.set_rng_state(extra["rng"]["torch"])
@@ -264,8 +342,15 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         return [CheckpointOnSigterm()]
 
     def configure_optimizers(self):
-        params = [p for p in self.policy.parameters() if p.requires_grad]
-        return torch.optim.Adam(params, lr=self.ppo.lr, eps=1e-5)
+        p = self.ppo
+        params = [q for q in self.policy.parameters() if q.requires_grad]
+        if not (p.critic_warmup_updates or p.actor_warmup_updates):
+            return torch.optim.Adam(params, lr=p.lr, eps=1e-5)
+        # two groups, (actor side, critic), so the warm-ups can set the actor side's lr alone
+        critic = {id(q) for q in self.policy.critic.parameters()}
+        groups = [[q for q in params if id(q) not in critic],
+                  [q for q in params if id(q) in critic]]
+        return torch.optim.Adam([{"params": g} for g in groups], lr=p.lr, eps=1e-5)
 
     @property
     def rolling(self) -> dict[str, float]:
