@@ -6,6 +6,8 @@
 # ep_memory,lt_memory}.yaml: ResNet18, 4 x 128^2, 72 train houses, 500M env steps, DD-PPO)
 # once stage 1 has finished, then `test` of each on the test split (one GPU). Every run writes
 # under DIR (default runs/paper). DRY_RUN=1 prints the sbatch commands instead of submitting them.
+# RECIPE=il (not in the paper): each variant is first cloned from the shortest-path expert with
+# DAgger (configs/il/paper.yaml), then PPO fine-tunes that checkpoint (configs/il/finetune_paper.yaml).
 set -euo pipefail
 NODES=2 GPUS=8 PARTITION="" TIME="72:00:00" OUT=runs/paper
 while [ $# -gt 0 ]; do
@@ -43,9 +45,17 @@ stage1=$(submit stage1 "" "$NODES" "$GPUS" \
 reach_ckpt="$OUT/reachability/main/checkpoints/last.ckpt"
 for variant in rl_baseline data_aug ep_memory lt_memory; do
   ppo="--config configs/ppo/paper.yaml --config configs/ppo/variants/$variant.yaml"
-  fit=$(submit "$variant" "$stage1" "$NODES" "$GPUS" \
+  after=$stage1 init=""
+  if [ "${RECIPE:-paper}" = il ]; then
+    after=$(submit "$variant-il" "$stage1" "$NODES" "$GPUS" \
+      "$PY -m memnav.lit fit --config configs/il/paper.yaml --config configs/ppo/variants/$variant.yaml \
+       $multi $(logger "$variant-il") --model.model.reachability_checkpoint $reach_ckpt")
+    ppo="$ppo --config configs/il/finetune_paper.yaml"
+    init="--model.init_checkpoint $OUT/$variant-il/main/checkpoints/last.ckpt"
+  fi
+  fit=$(submit "$variant" "$after" "$NODES" "$GPUS" \
     "$PY -m memnav.lit fit $ppo $multi $(logger "$variant") \
-     --model.model.reachability_checkpoint $reach_ckpt")
+     --model.model.reachability_checkpoint $reach_ckpt $init")
   submit "$variant-test" "$fit" 1 1 \
     "$PY -m memnav.lit test $ppo --trainer.devices 1 \
      $(logger "$variant-test") --model.model.reachability_checkpoint $reach_ckpt \

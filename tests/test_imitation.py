@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import lightning as L
 import numpy as np
 import pytest
 
@@ -177,3 +178,187 @@ def test_a_killed_collection_resumes_to_the_same_data(tmp_path):
     a, b = by_stream(killed), by_stream(fresh)
     assert a.keys() == b.keys() and len(a) == 8
     assert all(a[k] == b[k] for k in a)
+
+
+def _fit_corridor(tmp_path, shift: int, episodes: int = 12, **il):
+    """A short imitation fit on the corridor house (the expert's episodes of one worker
+    stream), labels shifted by ``shift`` steps within each episode; then greedy success on
+    those same episodes (the env's stream with the collection's seed replays them) and the
+    blind walkers' best there."""
+    import torch
+
+    from memnav.eval.agents import PolicyAgent
+    from memnav.eval.blind import blind_references
+    from memnav.eval.harness import run_episodes
+    from memnav.lit import imitation
+
+    torch.manual_seed(0)
+    module = imitation.ImitationModule(
+        model=dict(backbone="small", size=16, hidden=64, head_hidden=64, augment=False),
+        imitation={**dict(episodes=episodes, dagger_rounds=0, epochs_per_round=100,
+                          batch_size=6, lr=4e-3, collect_workers=1, data_root=str(tmp_path)),
+                   **il},
+        task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                  max_steps=60),
+        workers=dict(vector_context="sync"))
+    if shift:
+        real = module._batch
+
+        def shifted(episodes):
+            b = real(episodes)
+            labels, valid = b["labels"], b["valid"]
+            moved = torch.roll(labels, -shift, 0)  # the action of `shift` steps later
+            last = valid & ~torch.roll(valid, -shift, 0)  # an episode's last steps keep theirs
+            b["labels"] = torch.where(last, labels, moved)
+            return b
+
+        module._batch = shifted
+    log = _LossLog()
+    trainer = L.Trainer(max_epochs=1000, accelerator="cpu", logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False, gradient_clip_val=1.0, callbacks=[log])
+    trainer.fit(module)
+    cfg = corridor_config(max_steps=60)
+    env = ImageNavEnv(cfg)
+    res = run_episodes(PolicyAgent(module.agent, greedy=True), env, episodes, seed=0,
+                       trajectories=False)
+    env.close()
+    stored = [r.episode_id for r in module.dataset.episodes()]
+    assert [r["episode_id"] for r in res] == stored  # the very episodes it imitated
+    blind = blind_references(cfg, episodes, seed=0)[0]["success"]
+    return log.losses, float(np.mean([r["success"] for r in res])), blind
+
+
+class _LossLog(L.Callback):
+    def __init__(self):
+        self.losses: list[float] = []
+
+    def on_train_batch_end(self, trainer, module, outputs, batch, batch_idx):
+        self.losses.append(float(outputs["loss"]))
+
+
+def test_a_short_imitation_fit_navigates_the_corridor_house(tmp_path):
+    """The loss falls, and greedy success on the imitated episodes, acting on its own, is
+    far above the best blind walker's; with labels one step late, it is not. (Success on
+    other episodes needs far more data: docs/imitation.md.)"""
+    losses, success, blind = _fit_corridor(tmp_path / "aligned", 0)
+    assert np.mean(losses[-5:]) < 0.6 * np.mean(losses[:5]), losses
+    assert success >= max(0.5, blind + 0.3), (success, blind)
+    _, late, _ = _fit_corridor(tmp_path / "late", 1)
+    assert late <= success - 0.3, (late, success)
+
+
+@pytest.fixture(scope="module")
+def stage1(tmp_path_factory) -> str:
+    import torch
+
+    from memnav.lit.reachability import ReachabilityModule
+
+    torch.manual_seed(0)
+    m = ReachabilityModule(backbone="small", norm="batch", hidden=32, pair_features="symmetric")
+    with torch.no_grad():  # R spread around the threshold: memory writes depend on the view
+        m.net.f[4].weight.mul_(100.0)
+        m.net.f[4].bias.mul_(100.0).add_(13.0)
+    path = tmp_path_factory.mktemp("stage1") / "reach.ckpt"
+    torch.save({"state_dict": m.state_dict(), "hyper_parameters": dict(m.hparams),
+                "pytorch-lightning_version": L.__version__}, path)
+    return str(path)
+
+
+def test_training_reads_what_acting_read(stage1, tmp_path):
+    """The imitation loss's logits equal the acting agent's at every stored step, replaying
+    each worker stream with the actions taken: LSTM state, previous actions, episodic and
+    long-term memories (rebuilt from the stored frames), R(x_t, goal) and the view-goal
+    similarities."""
+    import torch
+
+    from memnav.lit.imitation import ImitationModule
+
+    torch.manual_seed(0)
+    module = ImitationModule(
+        model=dict(backbone="small", size=16, hidden=32, head_hidden=32, memory="long_term",
+                   reachability_checkpoint=stage1, encoder_checkpoint=stage1,
+                   freeze_encoder=True, augment=False, goal_reachability=True,
+                   view_similarity=True),
+        imitation=dict(episodes=4, dagger_rounds=1, dagger_episodes=4, beta=0.5,
+                       collect_workers=2, data_root=str(tmp_path)),
+        task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                  max_steps=30),
+        workers=dict(vector_context="sync"))
+    module.collect(0)
+    module.collect(1)
+    cache = module._build_cache()
+    module._cache = cache
+    eps = cache["episodes"]
+    assert {r.round for r in eps} == {0, 1} and cache["memory"].max() >= 0
+    module.agent.eval()
+    with torch.no_grad():
+        logits = module.forward_batch(module._batch(list(range(len(eps)))))
+    ds, agent = module.dataset, module.agent
+    streams: dict = {}
+    for k, r in enumerate(eps):
+        streams.setdefault((r.round, r.stream), []).append(k)
+    compared = 0
+    for ks in streams.values():
+        s = agent.begin(1)
+        for k in ks:
+            r = eps[k]
+            goal = torch.from_numpy(np.array(ds.goal(r)))[None]
+            for t in range(r.length):
+                rgb = torch.from_numpy(np.array(ds.frames[r.start + t]))[None]
+                agent.observe(s, rgb, torch.tensor([t == 0]), [r.scene_id])
+                step = agent.act(s, {"rgb": rgb, "goal": goal}, greedy=True)
+                s.prev_action = torch.tensor([int(ds.taken[r.start + t])])
+                torch.testing.assert_close(step.logits[0], logits[t, k], atol=1e-4, rtol=1e-4)
+                compared += 1
+    assert compared == cache["offsets"][-1] > 40
+
+
+_PRINT = """
+import contextlib, io, json, sys
+from memnav.lit.cli import main
+out = {}
+for key, args in json.loads(sys.argv[1]).items():
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        try:
+            main(["fit", *args, "--print_config"])
+        except SystemExit as e:
+            assert not e.code, (key, e.code)
+    out[key] = buf.getvalue()
+print(json.dumps(out))
+"""
+
+
+def test_imitation_and_finetuning_configs_parse_and_agree():
+    """configs/il (CPU and paper scale, each variant) and the main job's embedded imitation
+    and fine-tuning configs parse; a fine-tuning config's agent is its imitation config's."""
+    import yaml
+
+    from memnav.lit.cli import DEFAULT_IL_CONFIG, DEFAULT_PPO_CONFIG
+
+    runs = {}
+    for base in ("cpu", "paper"):
+        for v in ("rl_baseline", "data_aug", "ep_memory", "lt_memory"):
+            var = ["--config", f"configs/ppo/variants/{v}.yaml"]
+            runs[f"il_{base}_{v}"] = ["--config", f"configs/il/{base}.yaml", *var]
+            runs[f"ft_{base}_{v}"] = ["--config", f"configs/ppo/{base}.yaml", *var,
+                                      "--config", f"configs/il/finetune_{base}.yaml"]
+    runs["main_il"] = ["--config", str(DEFAULT_IL_CONFIG)]
+    runs["main_ft"] = ["--config", str(DEFAULT_PPO_CONFIG)]
+    proc = subprocess.run([sys.executable, "-c", _PRINT, json.dumps(runs)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = {k: yaml.safe_load(v) for k, v in json.loads(proc.stdout).items()}
+    agent = lambda key: out[key]["model"]["init_args"]["model"]  # noqa: E731
+    for key in out:
+        cls = out[key]["model"]["class_path"]
+        assert cls.endswith("ImitationModule" if "il" in key.split("_")[:2] else "PPOModule")
+    assert out["il_paper_ep_memory"]["model"]["init_args"]["imitation"]["episodes"] >= 72 * 200
+    assert agent("il_paper_lt_memory")["backbone"] == "resnet18"
+    assert agent("main_il") == agent("main_ft")
+    for v in ("rl_baseline", "ep_memory"):
+        il, ft = agent(f"il_cpu_{v}"), agent(f"ft_cpu_{v}")
+        same = ("backbone", "size", "hidden", "head_hidden", "memory", "goal_reachability",
+                "view_similarity", "freeze_encoder")
+        assert {k: il[k] for k in same} == {k: ft[k] for k in same}, v

@@ -117,25 +117,42 @@ def test_cpu_config_matches_the_embedded_default():
 
 
 def test_main_job_pipeline_reduced(tmp_path):
+    """Stage 1 -> imitation -> PPO fine-tuning -> held-out check, each cut to seconds: the
+    stages hand their checkpoints on, and the final summary has the check's fields."""
     code = f"""
 import json, sys
 from memnav.lit.cli import pipeline
 runs = {str(tmp_path)!r}
-first, second = pipeline(
+pipeline(
     ["--data.train_scenes", "1", "--data.val_scenes", "1", "--data.steps", "80",
      "--data.pairs", "40", "--data.size", "32", "--data.batch_size", "16",
      "--trainer.max_epochs", "1", "--trainer.limit_train_batches", "2", "--pictures.n_points", "40",
      "--pictures.references", "2", "--data.cache_dir", runs + "/cache",
      "--trainer.logger.init_args.save_dir", runs],
+    ["--model.imitation.episodes", "4", "--model.imitation.dagger_episodes", "2",
+     "--model.imitation.epochs_per_round", "1", "--model.imitation.collect_workers", "2",
+     "--model.imitation.data_root", runs + "/expert", "--model.model.size", "32",
+     "--model.model.hidden", "32", "--model.task.train_scenes", "1",
+     "--model.task.max_steps", "20", "--trainer.logger.init_args.save_dir", runs],
     ["--trainer.max_steps", "2", "--model.ppo.num_envs", "2", "--model.ppo.rollout_steps", "8",
-     "--model.model.size", "32", "--trainer.logger.init_args.save_dir", runs])
+     "--model.ppo.critic_warmup_updates", "1", "--model.ppo.actor_warmup_updates", "1",
+     "--model.model.size", "32", "--model.model.hidden", "32", "--model.task.train_scenes", "1",
+     "--trainer.logger.init_args.save_dir", runs],
+    heldout=dict(scenes=1, episodes_per_scene=2, max_steps=10))
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=600, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "stage 2 (PPO, episodic memory)" in proc.stdout
+    assert "stage 2 (PPO fine-tuning)" in proc.stdout and "held-out check" in proc.stdout
+    il = json.loads((tmp_path / "il_ep_memory_cpu" / "version_0" / "summary.json").read_text())
+    assert [p["round"] for p in il["imitation_curve"]] == [0, 1]
     summary = json.loads((tmp_path / "ppo_ep_memory_cpu" / "version_0" / "summary.json").read_text())
-    for key in ("env_steps_per_s", "train_success", "train_spl", "learning_curve_png"):
+    for key in ("env_steps_per_s", "train_success", "learning_curve_png", "heldout_success",
+                "heldout_success_ci", "blind_success", "blind_success_ci", "heldout_episodes"):
         assert key in summary, key
+    assert summary["heldout_episodes"] == 2
+    lo, hi = summary["heldout_success_ci"]
+    assert 0 <= lo <= summary["heldout_success"] <= hi <= 1
     config = (tmp_path / "ppo_ep_memory_cpu" / "version_0" / "config.yaml").read_text()
     assert "reachability_cpu/version_0/checkpoints/best" in config
+    assert "il_ep_memory_cpu/version_0/checkpoints/last.ckpt" in config

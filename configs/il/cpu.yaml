@@ -45,8 +45,7 @@ model:
       beta: 0.75
       learner_greedy: false
       epochs_per_round: 8
-      chunk_length: 128
-      batch_size: 16
+      batch_size: 32
       lr: 1.0e-03
       inflection_weight: 3.2
       entropy_floor: 0.0

@@ -38,7 +38,9 @@ def blind_references(config: ImageNavConfig, num_episodes: int, grid: BlindGrid 
     ``success``, ``spl``, ``episode_length``, ``episodes``."""
     from dataclasses import replace
 
-    env = ImageNavEnv(replace(config, render_observations=False))  # the walkers never look
+    # the walkers never look; every house stays built: each walker replays the same stream
+    env = ImageNavEnv(replace(config, render_observations=False,
+                              scene_cache=max(config.scene_cache, len(config.scenes))))
     agents = [RandomAgent(seed, stop_prob=s, forward_prob=f)
               for s in grid.stop_probs for f in grid.forward_probs
               if f is None or s + f <= 1]

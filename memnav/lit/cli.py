@@ -10,6 +10,7 @@ with overrides but no ``--config`` runs stage 1's default with them. Configs com
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -18,10 +19,12 @@ import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI
 
+from memnav.atomic import write_json_atomic
 from memnav.lit.checkpoint_io import AtomicCheckpointIO
 from memnav.lit.callbacks import LearningCurve, ReachabilityPictures, RunSummary, run_dir
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
+DEFAULT_IL_CONFIG = Path(__file__).with_name("default_il.yaml")
 DEFAULT_PPO_CONFIG = Path(__file__).with_name("default_ppo.yaml")
 
 
@@ -73,23 +76,43 @@ class MemnavCLI(LightningCLI):
         parser.set_defaults({"checkpoint.save_last": True})
 
 
-def pipeline(stage1: list[str] = (), stage2: list[str] = ()) -> tuple[MemnavCLI, MemnavCLI]:
-    """The paper's pipeline at CPU scale: stage 1 (embedded default) trains the reachability
-    network, then stage 2 trains the episodic-memory policy on its best checkpoint.
-    ``stage1``/``stage2`` are extra command-line overrides for each stage."""
+def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str] = (),
+             heldout: dict | None = None) -> tuple[MemnavCLI, MemnavCLI, MemnavCLI]:
+    """The main job at CPU scale: stage 1 (embedded default) trains the reachability network;
+    the imitation stage (not in the paper) clones the shortest-path expert with DAgger into
+    the episodic-memory policy, reading stage 1's best network; PPO fine-tunes it (stage 2);
+    then the held-out check (``memnav.eval.heldout``) scores it against the best blind walker
+    on test-split episodes and adds the result to stage 2's ``summary.json``.
+    ``stage1``/``imitation``/``stage2`` are extra command-line overrides for each stage,
+    ``heldout`` arguments of ``heldout_check``."""
+    from memnav.eval.heldout import describe, heldout_check
+    from memnav.models.agent import MemoryAgent
+
     first = main(["fit", "--config", str(DEFAULT_CONFIG), *stage1])
     best = first.trainer.checkpoint_callback.best_model_path
-    second = main(["fit", "--config", str(DEFAULT_PPO_CONFIG),
-                   "--model.model.reachability_checkpoint", best, *stage2])
+    reach = ["--model.model.reachability_checkpoint", best,
+             "--model.model.encoder_checkpoint", best]
+    il = main(["fit", "--config", str(DEFAULT_IL_CONFIG), *reach, *imitation])
+    il_ckpt = il.trainer.checkpoint_callback.last_model_path
+    second = main(["fit", "--config", str(DEFAULT_PPO_CONFIG), *reach,
+                   "--model.init_checkpoint", il_ckpt, *stage2])
+    final = second.trainer.checkpoint_callback.last_model_path
+    check = heldout_check(MemoryAgent.from_checkpoint(final), **(heldout or {}))
+    check["checkpoint"] = final
+    summary_path = run_dir(second.trainer) / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    write_json_atomic(summary_path, {**summary, **check})
     print(f"\nstage 1 (reachability): {run_dir(first.trainer)}\n"
-          f"stage 2 (PPO, episodic memory): {run_dir(second.trainer)}")
-    return first, second
+          f"imitation (episodic memory, BC + DAgger): {run_dir(il.trainer)}\n"
+          f"stage 2 (PPO fine-tuning): {run_dir(second.trainer)}\n{describe(check)}\n"
+          f"  summary: {summary_path}")
+    return first, il, second
 
 
 def main(args: list[str] | None = None) -> MemnavCLI:
     argv = list(sys.argv[1:] if args is None else args)
     if argv == ["fit"]:  # no arguments at all: the embedded main job
-        return pipeline()[1]
+        return pipeline()[2]
     if argv[:1] == ["fit"] and not any(a == "--config" or a.startswith("--config=") for a in argv):
         argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # stage 1's default + overrides
     sys.argv = sys.argv[:1]  # the arguments travel in ``args`` (possibly with the default)

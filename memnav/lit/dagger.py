@@ -73,7 +73,7 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
                   learner: str = "", num_workers: int = 4, seed: int = 0,
                   greedy: bool = False, context: str | None = None,
                   asynchronous: bool = True, step_timeout: float = 300.0,
-                  log=print) -> dict[str, float]:
+                  rank: int = 0, world_size: int = 1, log=print) -> dict[str, float]:
     """Collects ``episodes`` episodes of one round into ``dataset`` (those already committed
     for this round and ``learner`` count: a resumed round goes on where it stopped).
 
@@ -88,7 +88,8 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
         num_workers: env worker processes.
         seed: of the episode streams, coin flips and sampled actions.
         greedy: the learner's most likely action (else sampled from its policy).
-        context, asynchronous, step_timeout: as ``make_vector_env``.
+        context, asynchronous, step_timeout, rank, world_size: as ``make_vector_env``
+            (under DDP each rank collects ``episodes`` from its own scenes and streams).
         log: progress messages (None: quiet).
     Returns: episodes, frames, seconds, frames/s, the expert's share of steps, and the
     success rate of the round's episodes.
@@ -107,7 +108,7 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
             "already on disk")
     cfg = replace(config, expert_action=True)
     envs = make_vector_env(num_workers, cfg, context=context, asynchronous=asynchronous,
-                           step_timeout=step_timeout)
+                           step_timeout=step_timeout, rank=rank, world_size=world_size)
     use_agent = agent is not None and beta < 1.0
     try:
         skip = {w: done_before.get(w, 0) for w in range(num_workers)}

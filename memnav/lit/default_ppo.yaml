@@ -1,14 +1,17 @@
-# Stage 2 of the embedded main job (`python -m memnav.lit fit` with no arguments): the
-# episodic-memory variant at CPU scale for a fixed time, on the stage-1 checkpoint just
-# trained: the training options of configs/ppo/cpu.yaml + configs/ppo/variants/ep_memory.yaml,
-# stopped after 5 minutes; the options not set here keep their defaults (memnav/lit/options.py,
-# memnav/models/agent.py). Embedded here: configs/ is not installed with the package.
+# Stage 2 of the embedded main job (`python -m memnav.lit fit` with no arguments): PPO
+# fine-tuning of the imitation stage's episodic-memory policy (set by the main job as
+# init_checkpoint; not in the paper, which trains from scratch), with PIRLNav's critic warm-up
+# (only the critic learns for the first updates, then the actor's learning rate ramps up), for
+# a fixed time on the same training houses and episodes as the imitation stage. The agent's
+# options must match the imitation stage's (memnav/lit/default_il.yaml); the options not set
+# here keep their defaults (memnav/lit/options.py, memnav/models/agent.py). Embedded here:
+# configs/ is not installed with the package.
 seed_everything: 0
 trainer:
   accelerator: cpu
   devices: 1
   max_steps: -1
-  max_time: "00:00:05:00"
+  max_time: "00:00:02:30"
   log_every_n_steps: 5
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
@@ -16,6 +19,7 @@ trainer:
 model:
   class_path: memnav.lit.ppo.PPOModule
   init_args:
+    init_checkpoint: null  # set by the main job to the imitation stage's last checkpoint
     model:
       backbone: small
       size: 64
@@ -23,19 +27,25 @@ model:
       hidden: 512
       memory: episodic
       reachability_checkpoint: null  # set by the main job to stage 1's best checkpoint
-      augment: true
+      encoder_checkpoint: null  # the same
+      freeze_encoder: true
+      augment: false
+      goal_reachability: true
+      view_similarity: true
     ppo:
       num_envs: 4
       rollout_steps: 64
       ppo_epochs: 2
       num_minibatches: 2
-      lr: 2.5e-04
+      lr: 1.0e-04
+      critic_warmup_updates: 8
+      actor_warmup_updates: 8
       max_env_steps: null
     task:
-      train_scenes: 4
-      episodes_per_scene: 100
-      difficulties: [easy]
-      max_steps: 500
+      train_scenes: 16
+      episodes_per_scene: 40
+      difficulties: [easy, medium]
+      max_steps: 100
 checkpoint:
   every_n_train_steps: 200
   save_last: true

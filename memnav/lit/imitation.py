@@ -6,12 +6,11 @@ Per round: collect (``memnav.lit.dagger``: round 0 the expert's episodes, round 
 learner acting with the expert's action taken with probability ``beta ** r``) into the
 on-disk dataset (``memnav.lit.expert_data``), then ``epochs_per_round`` passes of
 cross-entropy against the oracle's action at every visited state over all of this run's
-rounds (DAgger aggregates). The policy reads what it would have read acting: columns of
-``chunk_length`` steps hold consecutive whole episodes of one worker stream, so the LSTM runs
-from each episode's start with the actions actually taken as its previous actions, and the
-memories are rebuilt by the frozen stage-1 network exactly as at act time
-(``NoveltyMemory.step`` over the stream in order: episodic memory per episode, long-term
-memory over a scene's consecutive episodes). Steps where the expert's action changes weigh
+rounds (DAgger aggregates). The policy reads what it would have read acting: each column of
+a batch is one whole episode, so the LSTM runs from the episode's start with the actions
+actually taken as its previous actions, and the memories are rebuilt by the frozen stage-1
+network exactly as at act time (``NoveltyMemory.step`` over each worker stream in order:
+episodic memory per episode, long-term memory over a scene's consecutive episodes). Steps where the expert's action changes weigh
 ``inflection_weight`` times more (VLN-CE: otherwise "forward" dominates); augmentation is
 drawn per view as in PPO (a goal's once per episode); an optional entropy floor keeps the
 policy from collapsing onto one action.
@@ -63,15 +62,18 @@ class ImitationConfig:
     """DAgger's learner takes its most likely action (else it samples)."""
     epochs_per_round: int = 2
     """Passes over the aggregated data after each round's collection."""
-    chunk_length: int = 128
-    """Steps per training column (whole episodes; longer ones are cut at the step limit)."""
-    batch_size: int = 16
-    """Columns per optimiser step."""
+    batch_size: int = 32
+    """Episodes per optimiser step (whole episodes, one per column)."""
     lr: float = 1e-3
     """Adam learning rate."""
     inflection_weight: float = 3.2
     """Loss weight of steps where the expert's action differs from its previous one (and
     of each episode's first step; VLN-CE: 3.2)."""
+    prev_action_dropout: float = 0.0
+    """Probability that a step's previous action is hidden from the policy (the "no
+    action" token) in training: the expert's next action is usually its last one, and a
+    policy that learns to copy its previous action drifts (the copycat problem of
+    behaviour cloning with action history)."""
     entropy_floor: float = 0.0
     """Penalise the mean entropy of the policy below this (nats; 0: off)."""
     entropy_coef: float = 0.1
@@ -89,13 +91,16 @@ class ImitationConfig:
     options' houses and bins), the learning curve's points (0: off)."""
 
     def __post_init__(self):
-        for name in ("episodes", "epochs_per_round", "chunk_length", "batch_size",
+        for name in ("episodes", "epochs_per_round", "batch_size",
                      "collect_workers", "max_frames"):
             if getattr(self, name) < 1:
                 raise ValueError(f"imitation.{name}: must be >= 1, got {getattr(self, name)}")
         if self.dagger_rounds < 0 or self.dagger_episodes < 0 or self.val_episodes < 0:
             raise ValueError("imitation.dagger_rounds, dagger_episodes, val_episodes: >= 0")
         beta_schedule(1, self.beta)
+        if not 0.0 <= self.prev_action_dropout < 1.0:
+            raise ValueError(f"imitation.prev_action_dropout: expected [0, 1), got "
+                             f"{self.prev_action_dropout}")
         if self.inflection_weight <= 0:
             raise ValueError(f"imitation.inflection_weight: must be > 0, got "
                              f"{self.inflection_weight}")
@@ -119,6 +124,10 @@ def weights_hash(module: torch.nn.Module) -> str:
         h.update(k.encode())
         h.update(v.detach().cpu().contiguous().numpy().tobytes())
     return h.hexdigest()[:16]
+
+
+BUCKET = 8
+"""Batches per run of episodes sorted by length (``ImitationModule._batches``)."""
 
 
 class _Epochs(IterableDataset):
@@ -164,6 +173,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         """Per round: frames so far, val success/SPL (``val_episodes``), train accuracy."""
         self._dataset: ExpertDataset | None = None
         self._cache: dict | None = None
+        self._encodings: dict[int, dict[str, torch.Tensor]] = {}
+        self._is_g: bool | None = None
 
     @property
     def policy(self):
@@ -185,7 +196,12 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
                 "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
                 "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
                 "workers": self.il.collect_workers, "seed": self.il.seed,
-                "motion": asdict(cfg.motion), "grid": asdict(cfg.grid)}
+                "motion": asdict(cfg.motion), "grid": asdict(cfg.grid),
+                # under DDP each rank collects its own share (its scenes and streams)
+                "rank": self.global_rank, "world_size": self._world()}
+
+    def _world(self) -> int:
+        return max(1, self.trainer.world_size) if self._trainer is not None else 1
 
     @property
     def dataset(self) -> ExpertDataset:
@@ -208,7 +224,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
                               num_workers=self.il.collect_workers,
                               seed=self.il.seed, greedy=self.il.learner_greedy,
                               context=context, asynchronous=w.vector_context != "sync",
-                              step_timeout=w.env_step_timeout)
+                              step_timeout=w.env_step_timeout, rank=self.global_rank,
+                              world_size=self._world())
         self.agent.train(training)
         self.rounds[round_] = learner
         self._cache = None
@@ -227,31 +244,55 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
     def _build_cache(self) -> dict:
         """Per-frame inputs that do not change during training: a global frame order, the
         frozen stage-1 embeddings and the memory contents as frame indices (replayed in
-        stream order), frozen features where the encoder is frozen and nothing augments."""
+        stream order), frozen features where the encoder is frozen and nothing augments.
+        Each episode's frames are encoded once per run (``_encoded``), not once per round."""
         ds, eps = self.dataset, self.episodes()
         offsets = np.cumsum([0] + [r.length for r in eps])
         pos = np.concatenate([np.arange(r.start, r.stop) for r in eps])
         cache = {"episodes": eps, "offsets": offsets, "pos": pos}
-        agent = self.agent
-        agent.eval()
-        dev = self.device
-
-        def encode(fn, rows) -> torch.Tensor:
-            out = [fn(torch.from_numpy(np.asarray(rows[k:k + 256])).to(dev)).cpu()
-                   for k in range(0, len(rows), 256)]
-            return torch.cat(out)
-
-        goals = np.stack([ds.goal(r) for r in eps])
-        if agent.reach is not None:
-            cache["emb"] = encode(agent.reach.embed, _Rows(ds.frames, pos))
-            cache["goal_emb"] = encode(agent.reach.embed, goals)
-        if agent.caches_features:
-            cache["feats"] = encode(agent.policy.encode_views, _Rows(ds.frames, pos))
-            cache["goal_feats"] = encode(agent.policy.encode_views, goals)
-        if agent.config.memory != "none":
+        per = [self._encoded(r) for r in eps]
+        for key in ("emb", "feats"):
+            if key in per[0]:
+                cache[key] = torch.cat([p[key] for p in per])
+                cache["goal_" + key] = torch.stack([p["goal_" + key] for p in per])
+        if self.agent.config.memory != "none":
             cache["memory"] = self._replay_memories(eps, offsets, cache["emb"])
-        agent.train()
         return cache
+
+    @torch.no_grad()
+    def _encoded(self, rec: EpisodeRecord) -> dict[str, torch.Tensor]:
+        """One episode's frozen encodings (computed on first use, kept for the run): stage-1
+        embeddings of its frames and goal (``emb``, ``goal_emb``) where the agent has a
+        stage-1 network, per-view features (``feats``, ``goal_feats``) where it caches them."""
+        store = self._encodings
+        if rec.n in store:
+            return store[rec.n]
+        agent, dev = self.agent, self.device
+        training = agent.training
+        agent.eval()
+        frames = torch.from_numpy(np.asarray(self.dataset.frames[rec.start:rec.stop])).to(dev)
+        goal = torch.from_numpy(np.asarray(self.dataset.goal(rec)))[None].to(dev)
+        out: dict[str, torch.Tensor] = {}
+        if agent.caches_features:
+            out["feats"] = agent.policy.encode_views(frames).cpu()
+            out["goal_feats"] = agent.policy.encode_views(goal)[0].cpu()
+        if agent.reach is not None:
+            if "feats" in out and self._encoder_is_g():  # g(x) is the sum of its views' features
+                out["emb"], out["goal_emb"] = out["feats"].sum(1), out["goal_feats"].sum(0)
+            else:
+                out["emb"] = agent.reach.embed(frames).cpu()
+                out["goal_emb"] = agent.reach.embed(goal)[0].cpu()
+        agent.train(training)
+        store[rec.n] = out
+        return out
+
+    def _encoder_is_g(self) -> bool:
+        """Whether the policy's frozen per-view encoder is the stage-1 network's g (the
+        same checkpoint as ``encoder_checkpoint``): then one pass gives both."""
+        if self._is_g is None:
+            g, enc = self.agent.reach.g.state_dict(), self.policy.encoder.state_dict()
+            self._is_g = g.keys() == enc.keys() and all(torch.equal(g[k], enc[k]) for k in g)
+        return self._is_g
 
     def _replay_memories(self, eps: list[EpisodeRecord], offsets: np.ndarray,
                          emb: torch.Tensor) -> np.ndarray:
@@ -302,46 +343,40 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             self.collect(round_)
         if self._cache is None:
             self._cache = self._build_cache()
-        chunks = self._chunks(np.random.default_rng([self.il.seed, self.current_epoch]))
+        batches = self._batches(np.random.default_rng([self.il.seed, self.global_rank,
+                                                       self.current_epoch]))
+        n = len(batches)
+        if self._world() > 1:  # every rank takes as many optimiser steps (DDP's all-reduce)
+            count = torch.tensor([n], device=self.device)
+            torch.distributed.all_reduce(count, op=torch.distributed.ReduceOp.MIN)
+            n = int(count)
+        for episodes in batches[:n]:
+            yield self._batch(episodes)
+
+    def _batches(self, rng: np.random.Generator) -> list[list[int]]:
+        """Episodes in batches of ``batch_size``, one per column, shuffled; within each run of
+        ``BUCKET`` batches sorted by length, so a batch pads little and its LSTM runs in one
+        call (every column starts an episode at t = 0)."""
+        order = rng.permutation(len(self._cache["episodes"]))
+        lengths = np.array([r.length for r in self._cache["episodes"]])
         b = self.il.batch_size
-        for k in range(0, len(chunks), b):
-            yield self._batch(chunks[k:k + b])
+        batches = []
+        for k in range(0, len(order), b * BUCKET):
+            run = order[k:k + b * BUCKET]
+            run = run[np.argsort(lengths[run], kind="stable")]
+            batches += [run[i:i + b].tolist() for i in range(0, len(run), b)]
+        return [batches[i] for i in rng.permutation(len(batches))]
 
-    def _chunks(self, rng: np.random.Generator) -> list[list[int]]:
-        """Consecutive whole episodes of one stream, up to ``chunk_length`` frames each,
-        shuffled."""
-        eps, L_ = self._cache["episodes"], self.il.chunk_length
-        chunks, cur, size, key = [], [], 0, None
-        for k, r in enumerate(eps):
-            n = min(r.length, L_)
-            if cur and (size + n > L_ or (r.round, r.stream) != key):
-                chunks.append(cur)
-                cur, size = [], 0
-            cur.append(k)
-            size += n
-            key = (r.round, r.stream)
-        if cur:
-            chunks.append(cur)
-        order = rng.permutation(len(chunks))
-        return [chunks[i] for i in order]
-
-    def _batch(self, chunks: list[list[int]]) -> dict[str, torch.Tensor]:
-        """Tensors ``(T, B, ...)`` of the columns ``chunks`` (padding: weight 0)."""
+    def _batch(self, episodes: list[int]) -> dict[str, torch.Tensor]:
+        """Tensors ``(T, B, ...)`` of one episode per column, ``T`` the longest (padding
+        after an episode's end: weight 0, and causal, so it changes nothing before)."""
         c, ds = self._cache, self.dataset
-        T, B, A = self.il.chunk_length, len(chunks), self.policy.config.num_actions
+        recs = [c["episodes"][k] for k in episodes]
+        T, B, A = max(r.length for r in recs), len(recs), self.policy.config.num_actions
         g = np.full((T, B), -1, np.int64)  # global frame ids
-        ep = np.zeros((T, B), np.int64)  # episode (index into the cache's list)
-        start = np.zeros((T, B), bool)
-        for b, chunk in enumerate(chunks):
-            t = 0
-            for k in chunk:
-                n = min(c["episodes"][k].length, T - t)
-                g[t:t + n, b] = np.arange(c["offsets"][k], c["offsets"][k] + n)
-                ep[t:t + n, b] = k
-                start[t, b] = True
-                t += n
-            if t < T:
-                start[t, b] = True  # padding starts a dummy episode
+        for b, (k, r) in enumerate(zip(episodes, recs)):
+            g[:r.length, b] = np.arange(c["offsets"][k], c["offsets"][k] + r.length)
+        ep = np.broadcast_to(np.arange(B), (T, B))  # column b's goal: its episode's
         valid = g >= 0
         gv = g[valid]
         pos = c["pos"][gv]
@@ -350,29 +385,31 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         labels[valid] = ds.labels[pos]
         taken[valid] = ds.taken[pos]
         prev = np.full((T, B), A, np.int64)
-        prev[1:] = np.where(start[1:], A, taken[:-1])
-        weight = np.zeros((T, B), np.float32)
-        for b in range(B):
-            weight[:, b] = inflection_weights(labels[:, b], start[:, b],
-                                              self.il.inflection_weight)
+        prev[1:] = taken[:-1]
+        if self.il.prev_action_dropout > 0:  # torch's generator: seeded by seed_everything
+            hide = torch.rand(T, B).numpy() < self.il.prev_action_dropout
+            prev[hide] = A
+        start = np.zeros((T, B), bool)
+        start[0] = True
+        weight = np.stack([inflection_weights(labels[:, b], start[:, b],
+                                              self.il.inflection_weight) for b in range(B)], 1)
         weight[~valid] = 0.0
-        out = {"valid": torch.from_numpy(valid), "frame_pos": torch.from_numpy(pos),
-               "episode": torch.from_numpy(ep), "labels": torch.from_numpy(labels),
+        out = {"valid": torch.from_numpy(valid), "global": torch.from_numpy(g),
+               "goal_index": torch.from_numpy(np.ascontiguousarray(ep)),
+               "episodes": torch.as_tensor(episodes), "labels": torch.from_numpy(labels),
                "prev_action": torch.from_numpy(prev),
                "not_done": torch.from_numpy((~start).astype(np.float32)),
                "weight": torch.from_numpy(weight)}
-        eps_used = sorted({k for chunk in chunks for k in chunk})
-        out["episodes"] = torch.as_tensor(eps_used)
         if "feats" not in c:
-            out["rgb"] = torch.from_numpy(np.asarray(ds.frames[np.sort(pos)]))
-            out["rgb_order"] = torch.from_numpy(np.argsort(np.argsort(pos)))
-            out["goal"] = torch.from_numpy(np.stack([ds.goal(c["episodes"][k])
-                                                     for k in eps_used]))
+            order = np.argsort(pos)
+            rgb = np.empty((len(pos), *ds.pano), np.uint8)
+            rgb[order] = ds.frames[pos[order]]  # read in disk order, kept in ``gv``'s
+            out["rgb"] = torch.from_numpy(rgb)
+            out["goal"] = torch.from_numpy(np.stack([ds.goal(r) for r in recs]))
         if "memory" in c:
             idx = np.full((T, B, c["memory"].shape[1]), -1, np.int64)
             idx[valid] = c["memory"][gv]
             out["memory_index"] = torch.from_numpy(idx)
-        out["global"] = torch.from_numpy(g)
         return out
 
     # ------------------------------------------------------------------ learning
@@ -380,43 +417,36 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
     def forward_batch(self, batch: dict[str, torch.Tensor]):
         """Logits ``(T, B, A)`` of a batch, the policy reading what it read acting."""
         c, agent, pol = self._cache, self.agent, self.policy
-        valid, g, ep = batch["valid"], batch["global"], batch["episode"]
+        valid, dev = batch["valid"], self.device
         T, B = valid.shape
-        dev = self.device
-        gv = g[valid].cpu()
-        eps_used = batch["episodes"].cpu()
-        local = torch.full((int(eps_used.max()) + 1,), -1, dtype=torch.long)
-        local[eps_used] = torch.arange(len(eps_used))
-        ep_local = local[ep.cpu()].to(dev)
+        gv = batch["global"][valid].cpu()
+        eps = batch["episodes"].cpu()
+        col = batch["goal_index"]  # (T, B): the column's episode, for its goal
         if "feats" in c:
             fv = c["feats"][gv].to(dev)
-            gf = c["goal_feats"][eps_used].to(dev)
+            gf = c["goal_feats"][eps].to(dev)
         else:
-            rgb = batch["rgb"][batch["rgb_order"]]  # back in the order of ``gv``
-            fv = pol.encode_views(agent._augmented(rgb))
-            gf = pol.encode_views(agent._augmented(batch["goal"]))
-        d = fv.shape[1:]
-        feats = torch.zeros(T, B, *d, device=dev, dtype=fv.dtype)
+            fv = pol.encode_views(agent._augmented(batch["rgb"]))
+            gf = pol.encode_views(agent._augmented(batch["goal"]))  # one draw per episode
+        feats = torch.zeros(T, B, *fv.shape[1:], device=dev, dtype=fv.dtype)
         feats[valid] = fv
-        goal_feats = gf[ep_local.clamp(min=0)]
+        goal_feats = gf[col]
         memory = score = None
         if "memory_index" in batch:
             idx = batch["memory_index"]
             mask = idx >= 0
-            emb = c["emb"].to(dev)[idx.clamp(min=0)]
-            n_ep = self.agent.config.memory_config().episodic_capacity
+            emb = c["emb"].to(dev)[idx.clamp(min=0)] * mask[..., None]
             kind = torch.zeros_like(idx)
-            kind[..., n_ep:] = 1
-            memory = (emb * mask[..., None], mask, kind)
+            kind[..., agent.config.memory_config().episodic_capacity:] = 1
+            memory = (emb, mask, kind)
         if agent.config.goal_reachability:
             e_obs = torch.zeros(T, B, c["emb"].shape[1], device=dev)
             e_obs[valid] = c["emb"][gv].to(dev)
-            e_goal = c["goal_emb"].to(dev)[eps_used][ep_local.clamp(min=0)]
+            e_goal = c["goal_emb"][eps].to(dev)[col]
             score = torch.sigmoid(agent.reach.logits(e_obs, e_goal))
-        state = pol.initial_state(B, dev)
         shape = feats.new_zeros(1).expand(T, B, 1, 1, 1, 1)  # features given: shapes only
-        logits, _, _, _ = pol(shape, shape, batch["prev_action"], state, batch["not_done"],
-                              memory, score, features=(feats, goal_feats))
+        logits, _, _, _ = pol(shape, shape, batch["prev_action"], pol.initial_state(B, dev),
+                              batch["not_done"], memory, score, features=(feats, goal_feats))
         return logits
 
     def training_step(self, batch, batch_idx):
@@ -504,19 +534,6 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         extra = checkpoint.get("memnav") or {}
         self.rounds = {int(k): v for k, v in extra.get("imitation_rounds", {}).items()}
         self.curve = list(extra.get("imitation_curve", []))
-
-
-class _Rows:
-    """``frames[pos[k]]`` for slices ``k``, read lazily from a memmap."""
-
-    def __init__(self, frames: np.ndarray, pos: np.ndarray):
-        self.frames, self.pos = frames, pos
-
-    def __len__(self) -> int:
-        return len(self.pos)
-
-    def __getitem__(self, s: slice) -> np.ndarray:
-        return np.asarray(self.frames[self.pos[s]])
 
 
 def _float(v) -> float:

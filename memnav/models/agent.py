@@ -133,6 +133,9 @@ class AgentState:
     """The episodic (+ long-term) memories, None for the memory-less variants."""
     goal_caches: GoalCaches
     """What the frozen networks compute from each env's goal, once per episode."""
+    encoded: tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None] | None = None
+    """(rgb, g(rgb), per-view features or None) of the last observation encoded, so that
+    ``observe`` and ``act`` on the same panoramas encode them once."""
 
 
 class MemoryAgent(nn.Module):
@@ -173,6 +176,7 @@ class MemoryAgent(nn.Module):
         if g is not None:
             self.policy.encoder.load_state_dict(g.state_dict())
         self.augment = PanoramaAugment(enabled=c.augment)
+        self._is_g: bool | None = None
 
     # ------------------------------------------------------------------ loading
 
@@ -255,7 +259,38 @@ class MemoryAgent(nn.Module):
             s.scenes = list(scene_ids)
         if s.memory is None:
             return None
-        return s.memory.step(rgb.to(self.device), start, switch)
+        _, emb = self._encode(s, rgb.to(self.device))
+        return s.memory.step(None, start, switch, embedding=emb)
+
+    def _shares_g(self) -> bool:
+        """Whether the policy's per-view encoder is the frozen stage-1 network's g (both
+        frozen, equal weights: ``encoder_checkpoint`` = ``reachability_checkpoint``); then
+        g(x) is the sum of x's per-view features and one pass gives both."""
+        if self._is_g is None:
+            ok = self.reach is not None and self.policy.config.freeze_encoder
+            if ok:
+                g, enc = self.reach.g.state_dict(), self.policy.encoder.state_dict()
+                ok = g.keys() == enc.keys() and all(torch.equal(g[k], enc[k]) for k in g)
+            self._is_g = ok
+        return self._is_g
+
+    @torch.no_grad()
+    def _encode(self, s: AgentState, rgb: torch.Tensor
+                ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """(per-view features or None, g(rgb) or None) of uint8 panoramas, once per
+        observation: the features where they are un-augmented and g is the encoder."""
+        if s.encoded is not None and s.encoded[0].shape == rgb.shape \
+                and torch.equal(s.encoded[0], rgb):
+            return s.encoded[2], s.encoded[1]
+        feats = emb = None
+        if self.reach is not None:
+            if self._uses_cached_features() and self._shares_g():
+                feats = self.policy.encode_views(rgb)
+                emb = feats.sum(1)
+            else:
+                emb = self.reach.embed(rgb)
+        s.encoded = (rgb.clone(), emb, feats)
+        return feats, emb
 
     # ------------------------------------------------------------------ acting
 
@@ -275,14 +310,17 @@ class MemoryAgent(nn.Module):
         return self._augmented(rgb), self._augmented(goal), None
 
     def goal_score(self, rgb: torch.Tensor, goal: torch.Tensor,
-                   cache: GoalCache | None = None) -> torch.Tensor | None:
+                   cache: GoalCache | None = None, embedding: torch.Tensor | None = None
+                   ) -> torch.Tensor | None:
         """R(x_t, goal) of uint8 panoramas from the frozen stage-1 network (un-augmented, so
-        acting and updating see the same value); None unless ``goal_reachability``."""
+        acting and updating see the same value; ``embedding``: g(rgb) already computed);
+        None unless ``goal_reachability``."""
         if not self.config.goal_reachability:
             return None
         with torch.no_grad():
             e_goal = self.reach.embed(goal) if cache is None else cache(goal)
-            return torch.sigmoid(self.reach.logits(self.reach.embed(rgb), e_goal))
+            e_obs = self.reach.embed(rgb) if embedding is None else embedding
+            return torch.sigmoid(self.reach.logits(e_obs, e_goal))
 
     def _uses_cached_features(self) -> bool:
         """Features from the goal caches: in training with ``caches_features``; in eval mode
@@ -295,7 +333,10 @@ class MemoryAgent(nn.Module):
         valid (``_uses_cached_features``)."""
         rgb, goal = obs["rgb"].to(self.device), obs["goal"].to(self.device)
         memory = None if s.memory is None else s.memory.contents()
-        score = self.goal_score(rgb, goal, s.goal_caches.embedding)
+        feats, emb = self._encode(s, rgb) if self.reach is not None else (None, None)
+        score = self.goal_score(rgb, goal, s.goal_caches.embedding, emb)
+        if feats is not None:  # un-augmented features of g, computed with the embedding
+            return memory, score, rgb, goal, (feats, s.goal_caches.features(goal))
         caches = s.goal_caches if self._uses_cached_features() else None
         return (memory, score, *self.policy_inputs(rgb, goal, caches))
 
