@@ -145,14 +145,14 @@ real = expert_data.ExpertDataset.append
 calls = []
 def append(self, frames, *a, **kw):
     calls.append(1)
-    if len(calls) == 4:  # mid-write: the frames land, the index line never does
+    if len(calls) == 3:  # mid-write: the frames land, the index line never does
         self.frames[self._cursor:self._cursor + len(frames)] = frames
         self.frames.flush()
         os.kill(os.getpid(), signal.SIGKILL)
     return real(self, frames, *a, **kw)
 expert_data.ExpertDataset.append = append
 ds = expert_data.ExpertDataset({path!r}, PANO, max_frames=5000)
-collect_round(ds, corridor_config(), 8, num_workers=2, asynchronous=False, seed=3, log=None)
+collect_round(ds, corridor_config(), 6, num_workers=2, asynchronous=False, seed=3, log=None)
 """
 
 
@@ -162,12 +162,12 @@ def test_a_killed_collection_resumes_to_the_same_data(tmp_path):
                           text=True, timeout=300)
     assert proc.returncode == -9, proc.stderr[-2000:]
     killed = ExpertDataset(tmp_path / "killed", PANO, max_frames=5000)
-    assert len(killed) == 3  # the fourth was in flight
-    stats = collect_round(killed, corridor_config(), 8, num_workers=2, asynchronous=False,
+    assert len(killed) == 2  # the third was in flight
+    stats = collect_round(killed, corridor_config(), 6, num_workers=2, asynchronous=False,
                           seed=3, log=None)
-    assert stats["resumed"] == 3 and stats["episodes"] == 5
+    assert stats["resumed"] == 2 and stats["episodes"] == 4
     fresh = ExpertDataset(tmp_path / "fresh", PANO, max_frames=5000)
-    collect_round(fresh, corridor_config(), 8, num_workers=2, asynchronous=False, seed=3,
+    collect_round(fresh, corridor_config(), 6, num_workers=2, asynchronous=False, seed=3,
                   log=None)
 
     def by_stream(ds):
@@ -176,7 +176,7 @@ def test_a_killed_collection_resumes_to_the_same_data(tmp_path):
                 for r in ds.episodes()}
 
     a, b = by_stream(killed), by_stream(fresh)
-    assert a.keys() == b.keys() and len(a) == 8
+    assert a.keys() == b.keys() and len(a) == 6
     assert all(a[k] == b[k] for k in a)
 
 

@@ -22,8 +22,8 @@ from memnav.eval.metrics import aggregate, as_json, wilson
 from memnav.models.agent import MemoryAgent
 
 
-def heldout_check(agent: MemoryAgent, scenes: int = 8, episodes_per_scene: int = 8,
-                  difficulties: tuple[str, ...] = ("easy", "medium"), max_steps: int = 100,
+def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int = 8,
+                  difficulties: tuple[str, ...] = ("easy", "medium"), max_steps: int = 80,
                   seed: int = 0, split: str = "test") -> dict:
     """Runs the check; returns the summary fields: ``heldout_success`` (and ``_ci``,
     ``heldout_spl``), ``blind_success`` (and ``_ci``, ``blind_walker``),

@@ -24,6 +24,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from memnav.envs import gl
 from memnav.envs.imagenav import ImageNavConfig
 from memnav.envs.vector import make_vector_env
 from memnav.lit.expert_data import ExpertDataset
@@ -107,6 +108,8 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
         log(f"round {round_}: resuming, {sum(done_before.values())} of {episodes} episodes "
             "already on disk")
     cfg = replace(config, expert_action=True)
+    if context is None and asynchronous and gl.has_context_here():
+        context = "spawn"  # forking after this process rendered would hang the workers
     envs = make_vector_env(num_workers, cfg, context=context, asynchronous=asynchronous,
                            step_timeout=step_timeout, rank=rank, world_size=world_size)
     use_agent = agent is not None and beta < 1.0

@@ -9,7 +9,7 @@ trainer:
   accelerator: cpu
   devices: 1
   max_epochs: -1
-  max_time: "00:00:12:00"
+  max_time: "00:00:09:00"  # a guard: the last checkpoint is what the fine-tuning starts from
   gradient_clip_val: 1.0
   log_every_n_steps: 5
   logger:
@@ -22,7 +22,8 @@ model:
       backbone: small
       size: 64
       views: 4
-      hidden: 512
+      hidden: 256
+      head_hidden: 256
       memory: episodic
       reachability_checkpoint: null  # set by the main job to stage 1's best checkpoint
       encoder_checkpoint: null  # the same
@@ -31,13 +32,16 @@ model:
       goal_reachability: true
       view_similarity: true
     imitation:
-      episodes: 600
+      episodes: 480
       dagger_rounds: 1
-      dagger_episodes: 200
-      epochs_per_round: 6
+      dagger_episodes: 160
+      epochs_per_round: 8
+      batch_size: 32
+      lr: 1.0e-03
+      prev_action_dropout: 0.5
       collect_workers: 4
     task:
-      train_scenes: 16
+      train_scenes: 12
       episodes_per_scene: 40
       difficulties: [easy, medium]
       max_steps: 100

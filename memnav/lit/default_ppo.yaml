@@ -11,7 +11,7 @@ trainer:
   accelerator: cpu
   devices: 1
   max_steps: -1
-  max_time: "00:00:02:30"
+  max_time: "00:00:02:00"
   log_every_n_steps: 5
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
@@ -24,7 +24,8 @@ model:
       backbone: small
       size: 64
       views: 4
-      hidden: 512
+      hidden: 256
+      head_hidden: 256
       memory: episodic
       reachability_checkpoint: null  # set by the main job to stage 1's best checkpoint
       encoder_checkpoint: null  # the same
@@ -38,11 +39,11 @@ model:
       ppo_epochs: 2
       num_minibatches: 2
       lr: 1.0e-04
-      critic_warmup_updates: 8
-      actor_warmup_updates: 8
+      critic_warmup_updates: 6
+      actor_warmup_updates: 6
       max_env_steps: null
     task:
-      train_scenes: 16
+      train_scenes: 12
       episodes_per_scene: 40
       difficulties: [easy, medium]
       max_steps: 100
