@@ -24,6 +24,9 @@ from memnav.lit.checkpoint_io import AtomicCheckpointIO
 from memnav.lit.callbacks import LearningCurve, ReachabilityPictures, RunSummary, run_dir
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
+MAIN_JOB_STAGE1 = ("--trainer.max_epochs", "2")
+"""The main job's stage 1 is the CPU default cut to 2 epochs (val acc ~0.73 instead of ~0.77),
+which leaves the 20-minute job room for imitation, fine-tuning and the held-out check."""
 DEFAULT_IL_CONFIG = Path(__file__).with_name("default_il.yaml")
 DEFAULT_PPO_CONFIG = Path(__file__).with_name("default_ppo.yaml")
 
@@ -78,7 +81,8 @@ class MemnavCLI(LightningCLI):
 
 def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str] = (),
              heldout: dict | None = None) -> tuple[MemnavCLI, MemnavCLI, MemnavCLI]:
-    """The main job at CPU scale: stage 1 (embedded default) trains the reachability network;
+    """The main job at CPU scale: stage 1 (embedded default, ``MAIN_JOB_STAGE1``) trains the
+    reachability network;
     the imitation stage (not in the paper) clones the shortest-path expert with DAgger into
     the episodic-memory policy, reading stage 1's best network; PPO fine-tunes it (stage 2);
     then the held-out check (``memnav.eval.heldout``) scores it against the best blind walker
@@ -88,7 +92,7 @@ def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str
     from memnav.eval.heldout import describe, heldout_check
     from memnav.models.agent import MemoryAgent
 
-    first = main(["fit", "--config", str(DEFAULT_CONFIG), *stage1])
+    first = main(["fit", "--config", str(DEFAULT_CONFIG), *MAIN_JOB_STAGE1, *stage1])
     best = first.trainer.checkpoint_callback.best_model_path
     reach = ["--model.model.reachability_checkpoint", best,
              "--model.model.encoder_checkpoint", best]

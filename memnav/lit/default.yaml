@@ -5,7 +5,7 @@ seed_everything: 0
 trainer:
   accelerator: cpu
   devices: 1
-  max_epochs: 2
+  max_epochs: 4
   log_every_n_steps: 10
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger

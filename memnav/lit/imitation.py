@@ -484,6 +484,11 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             self.log("val/spl", point["val_spl"])
         self.curve.append(point)
         print(f"imitation round {round_} trained: {point}")
+        for cb in self.trainer.callbacks:  # into summary.json (written when fit ends)
+            if isinstance(cb, RunSummary):
+                cb.extra.update({"imitation_curve": list(self.curve),
+                                 "frames_total": self.dataset_frames(),
+                                 "dataset": str(self.dataset.path)})
         if round_ >= self.il.dagger_rounds:
             self.trainer.should_stop = True
 
@@ -502,15 +507,6 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         return {"val_success": float(np.mean([r["success"] for r in res])),
                 "val_spl": float(np.mean([r["spl"] for r in res])),
                 "val_episodes": len(res)}
-
-    def on_fit_end(self):
-        if not (self.curve and self.trainer.is_global_zero):
-            return
-        for cb in self.trainer.callbacks:
-            if isinstance(cb, RunSummary):
-                cb.extra.update({"imitation_curve": self.curve,
-                                 "frames_total": self.dataset_frames(),
-                                 "dataset": str(self.dataset.path)})
 
     def train_dataloader(self):
         return DataLoader(_Epochs(self), batch_size=None)
