@@ -1,10 +1,11 @@
 """``python -m memnav.lit {fit,validate,test}``: LightningCLI over memnav's modules.
 
 Configs pick the module by ``class_path`` (``memnav.lit.reachability.ReachabilityModule``
-with ``ReachabilityData`` for stage 1, ``memnav.lit.ppo.PPOModule`` for stage 2, which
-builds its own environments). ``fit`` with no arguments runs the main job: stage 1 (``memnav/lit/default.yaml``) then
-stage 2 with episodic memory (``memnav/lit/default_ppo.yaml``) on its checkpoint; ``fit``
-with overrides but no ``--config`` runs stage 1's default with them. Configs compose:
+with ``ReachabilityData`` for stage 1, ``memnav.lit.imitation.ImitationModule`` and
+``memnav.lit.ppo.PPOModule`` for stage 2, which build their own environments). ``fit`` with
+no arguments runs the main job (``pipeline``): stage 1 (``memnav/lit/default.yaml``), the
+imitation stage (``default_il.yaml``), PPO fine-tuning (``default_ppo.yaml``) and the
+held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them. Configs compose:
 ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
 """
 

@@ -10,10 +10,11 @@ rounds (DAgger aggregates). The policy reads what it would have read acting: eac
 a batch is one whole episode, so the LSTM runs from the episode's start with the actions
 actually taken as its previous actions, and the memories are rebuilt by the frozen stage-1
 network exactly as at act time (``NoveltyMemory.step`` over each worker stream in order:
-episodic memory per episode, long-term memory over a scene's consecutive episodes). Steps where the expert's action changes weigh
-``inflection_weight`` times more (VLN-CE: otherwise "forward" dominates); augmentation is
-drawn per view as in PPO (a goal's once per episode); an optional entropy floor keeps the
-policy from collapsing onto one action.
+episodic memory per episode, long-term memory over a scene's consecutive episodes). Steps
+where the expert's action changes weigh ``inflection_weight`` times more (VLN-CE: otherwise
+"forward" dominates); augmentation is drawn per view as in PPO (a goal's once per episode);
+previous actions can be hidden at random (``prev_action_dropout``: the copycat problem); an
+optional entropy floor keeps the policy from collapsing onto one action.
 
 Checkpoints have PPO's layout (``agent.*`` weights, ``hyper_parameters["model"]``), so
 ``MemoryAgent.from_checkpoint``, ``python -m memnav.eval`` and ``test`` read them as they
@@ -24,9 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-import time
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import lightning as L
 import numpy as np
@@ -36,8 +35,8 @@ from torch.utils.data import DataLoader, IterableDataset
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.render import CameraConfig
 from memnav.eval.agents import PolicyAgent
-from memnav.eval.harness import eval_config, run_episodes
-from memnav.lit.callbacks import RunSummary, run_dir
+from memnav.eval.harness import run_episodes
+from memnav.lit.callbacks import RunSummary
 from memnav.lit.dagger import beta_schedule, collect_round
 from memnav.lit.expert_data import EpisodeRecord, ExpertDataset
 from memnav.lit.options import EvalConfig, TaskConfig, WorkerConfig, coerce
