@@ -314,26 +314,11 @@ def test_training_reads_what_acting_read(stage1, tmp_path):
     assert compared == cache["offsets"][-1] > 40
 
 
-_PRINT = """
-import contextlib, io, json, sys
-from memnav.lit.cli import main
-out = {}
-for key, args in json.loads(sys.argv[1]).items():
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        try:
-            main(["fit", *args, "--print_config"])
-        except SystemExit as e:
-            assert not e.code, (key, e.code)
-    out[key] = buf.getvalue()
-print(json.dumps(out))
-"""
-
-
 def test_imitation_and_finetuning_configs_parse_and_agree():
     """configs/il (CPU and paper scale, each variant) and the main job's embedded imitation
     and fine-tuning configs parse; a fine-tuning config's agent is its imitation config's."""
     import yaml
+    from test_ppo import _PRINT  # prints each config of a batch in one process
 
     from memnav.lit.cli import DEFAULT_IL_CONFIG, DEFAULT_PPO_CONFIG
 

@@ -9,8 +9,6 @@ first houses, consecutive episodes, the bins round robin, seeded); the blind wal
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from memnav.envs.imagenav import ImageNavEnv
@@ -42,7 +40,7 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
         env.close()
     wins = sum(bool(r["success"]) for r in results)
     policy = wilson(wins, len(results))
-    blind = blind_references(replace(cfg), n, seed=seed)[0]
+    blind = blind_references(cfg, n, seed=seed)[0]
     walker = wilson(int(round(blind["success"] * blind["episodes"])), blind["episodes"])
     return {"heldout_success": policy.mean, "heldout_success_ci": [policy.low, policy.high],
             "heldout_spl": float(np.mean([r["spl"] for r in results])),

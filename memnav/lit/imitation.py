@@ -173,7 +173,6 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         self._dataset: ExpertDataset | None = None
         self._cache: dict | None = None
         self._encodings: dict[int, dict[str, torch.Tensor]] = {}
-        self._is_g: bool | None = None
 
     @property
     def policy(self):
@@ -276,7 +275,7 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             out["feats"] = agent.policy.encode_views(frames).cpu()
             out["goal_feats"] = agent.policy.encode_views(goal)[0].cpu()
         if agent.reach is not None:
-            if "feats" in out and self._encoder_is_g():  # g(x) is the sum of its views' features
+            if "feats" in out and agent._shares_g():  # g(x) is the sum of its views' features
                 out["emb"], out["goal_emb"] = out["feats"].sum(1), out["goal_feats"].sum(0)
             else:
                 out["emb"] = agent.reach.embed(frames).cpu()
@@ -284,14 +283,6 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         agent.train(training)
         store[rec.n] = out
         return out
-
-    def _encoder_is_g(self) -> bool:
-        """Whether the policy's frozen per-view encoder is the stage-1 network's g (the
-        same checkpoint as ``encoder_checkpoint``): then one pass gives both."""
-        if self._is_g is None:
-            g, enc = self.agent.reach.g.state_dict(), self.policy.encoder.state_dict()
-            self._is_g = g.keys() == enc.keys() and all(torch.equal(g[k], enc[k]) for k in g)
-        return self._is_g
 
     def _replay_memories(self, eps: list[EpisodeRecord], offsets: np.ndarray,
                          emb: torch.Tensor) -> np.ndarray:
