@@ -41,6 +41,10 @@ def test_inflection_weights_on_a_hand_made_sequence():
     # an episode start weighs even when the label repeats the previous episode's last one
     w = inflection_weights(np.array([1, 1, 1]), np.array([1, 0, 1], bool), 2.0)
     np.testing.assert_allclose(w, [2, 1, 2])
+    # STOP (label 0) weighs stop_weight times its inflection weight: a STOP after a STOP
+    # is no change, so 1 x 5 (the first step always weighs: an episode may start there)
+    w = inflection_weights(np.array([1, 0, 0, 2]), np.zeros(4, bool), 3.0, stop_weight=5.0)
+    np.testing.assert_allclose(w, [3, 15, 5, 3])
 
 
 def test_beta_schedule_and_quotas():
@@ -268,8 +272,8 @@ def stage1(tmp_path_factory) -> str:
 def test_training_reads_what_acting_read(stage1, tmp_path):
     """The imitation loss's logits equal the acting agent's at every stored step, replaying
     each worker stream with the actions taken: LSTM state, previous actions, episodic and
-    long-term memories (rebuilt from the stored frames), R(x_t, goal) and the view-goal
-    similarities."""
+    long-term memories (rebuilt from the stored frames), R(x_t, goal), the view-goal
+    similarities and the goal fused into the LSTM input."""
     import torch
 
     from memnav.lit.imitation import ImitationModule
@@ -279,7 +283,7 @@ def test_training_reads_what_acting_read(stage1, tmp_path):
         model=dict(backbone="small", size=16, hidden=32, head_hidden=32, memory="long_term",
                    reachability_checkpoint=stage1, encoder_checkpoint=stage1,
                    freeze_encoder=True, augment=False, goal_reachability=True,
-                   view_similarity=True),
+                   view_similarity=True, goal_fusion=True),
         imitation=dict(episodes=4, dagger_rounds=1, dagger_episodes=4, beta=0.5,
                        collect_workers=2, data_root=str(tmp_path)),
         task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],

@@ -33,6 +33,7 @@ import torch
 from torch.utils.data import DataLoader, IterableDataset
 
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
+from memnav.envs.motion import Action
 from memnav.envs.render import CameraConfig
 from memnav.eval.agents import PolicyAgent
 from memnav.eval.harness import run_episodes
@@ -68,6 +69,10 @@ class ImitationConfig:
     inflection_weight: float = 3.2
     """Loss weight of steps where the expert's action differs from its previous one (and
     of each episode's first step; VLN-CE: 3.2)."""
+    stop_weight: float = 1.0
+    """Loss weight of steps labelled STOP, times the inflection weight (not in VLN-CE: STOP
+    is one step of an expert episode, ~4 % of the labels, and a clone that never stops
+    fails every episode it reaches)."""
     prev_action_dropout: float = 0.0
     """Probability that a step's previous action is hidden from the policy (the "no
     action" token) in training: the expert's next action is usually its last one, and a
@@ -100,20 +105,22 @@ class ImitationConfig:
         if not 0.0 <= self.prev_action_dropout < 1.0:
             raise ValueError(f"imitation.prev_action_dropout: expected [0, 1), got "
                              f"{self.prev_action_dropout}")
-        if self.inflection_weight <= 0:
-            raise ValueError(f"imitation.inflection_weight: must be > 0, got "
-                             f"{self.inflection_weight}")
+        for name in ("inflection_weight", "stop_weight"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"imitation.{name}: must be > 0, got {getattr(self, name)}")
 
 
-def inflection_weights(labels: np.ndarray, episode_start: np.ndarray, weight: float
-                       ) -> np.ndarray:
+def inflection_weights(labels: np.ndarray, episode_start: np.ndarray, weight: float,
+                       stop_weight: float = 1.0) -> np.ndarray:
     """``weight`` where ``labels[t]`` differs from ``labels[t - 1]`` or an episode starts
-    (``episode_start[t]``), else 1 (VLN-CE's inflection weighting)."""
+    (``episode_start[t]``), else 1 (VLN-CE's inflection weighting); times ``stop_weight``
+    where ``labels[t]`` is STOP."""
     labels = np.asarray(labels)
     change = np.ones(len(labels), bool)
     change[1:] = labels[1:] != labels[:-1]
     change |= np.asarray(episode_start, bool)
-    return np.where(change, weight, 1.0).astype(np.float32)
+    w = np.where(change, weight, 1.0) * np.where(labels == int(Action.STOP), stop_weight, 1.0)
+    return w.astype(np.float32)
 
 
 def weights_hash(module: torch.nn.Module) -> str:
@@ -166,6 +173,9 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
                                    "workers": asdict(self.workers),
                                    "evaluation": asdict(self.evaluation)})
         self.agent = MemoryAgent(self.agent_config)
+        # cloning trains no value: the critic stays as initialised (PPO's critic warm-up
+        # trains it), and a parameter without a gradient would stop DDP's all-reduce
+        self.policy.critic.requires_grad_(False)
         self.rounds: dict[int, str] = {}
         """Rounds collected so far: {round: learner tag} (the data this run trains on)."""
         self.curve: list[dict] = []
@@ -382,7 +392,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         start = np.zeros((T, B), bool)
         start[0] = True
         weight = np.stack([inflection_weights(labels[:, b], start[:, b],
-                                              self.il.inflection_weight) for b in range(B)], 1)
+                                              self.il.inflection_weight, self.il.stop_weight)
+                           for b in range(B)], 1)
         weight[~valid] = 0.0
         out = {"valid": torch.from_numpy(valid), "global": torch.from_numpy(g),
                "goal_index": torch.from_numpy(np.ascontiguousarray(ep)),
@@ -509,10 +520,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         """What ``MemoryAgent.from_checkpoint`` needs (as PPO's) and the rounds collected."""
-        reach = self.agent.reach
         checkpoint["memnav"] = {
-            "reachability_net": None if reach is None else dict(reach.args),
-            "encoder_norm": self.policy.config.norm, "env_steps": 0,
+            **self.agent.checkpoint_extras(), "env_steps": 0,
             "imitation_rounds": {str(k): v for k, v in self.rounds.items()},
             "imitation_curve": self.curve}
 

@@ -53,7 +53,7 @@ def _np_state_to_list() -> list:
 
 
 ARCHITECTURE = ("backbone", "size", "views", "hidden", "head_hidden", "memory",
-                "goal_reachability", "view_similarity", "aux_head")
+                "goal_reachability", "view_similarity", "goal_fusion", "aux_head")
 """The ``AgentConfig`` fields an ``init_checkpoint`` must share with the agent it initialises."""
 
 
@@ -314,12 +314,10 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         """Step counters, rolling episode statistics, RNG states and the stage-1 network's
         architecture (the optimiser, loops and weights are Lightning's)."""
-        reach = self.agent.reach
         checkpoint["memnav"] = {
+            **self.agent.checkpoint_extras(),
             "env_steps": self.env_steps, "updates": self.updates,
             "stats": {k: list(q) for k, q in self.stats.items()},
-            "reachability_net": None if reach is None else dict(reach.args),
-            "encoder_norm": self.policy.config.norm,
             # plain types only: checkpoints must load with torch.load(weights_only=True)
             "rng": {"torch": torch.get_rng_state(), "numpy": _np_state_to_list(),
                     "python": random.getstate()}}

@@ -60,6 +60,9 @@ class AgentConfig:
     view_similarity: bool = False
     """Also feed the policy the cosine similarities of each current view with each goal view
     (not in the paper; ``PolicyConfig.view_similarity``)."""
+    goal_fusion: bool = False
+    """Also feed the LSTM the goal and a learned view-by-view match with it (not in the
+    paper; ``PolicyConfig.goal_fusion``)."""
     encoder_checkpoint: str | None = None
     """Stage-1 checkpoint whose g initialises the per-view encoder (not in the paper)."""
     freeze_encoder: bool = False
@@ -171,7 +174,7 @@ class MemoryAgent(nn.Module):
             memory_dim=self.reach.embed_dim if self.reach is not None else 512,
             stop_bias=c.stop_bias, goal_score=c.goal_reachability,
             aux_outputs=AUX_OUTPUTS if c.aux_head else 0, freeze_encoder=c.freeze_encoder,
-            view_similarity=c.view_similarity,
+            view_similarity=c.view_similarity, goal_fusion=c.goal_fusion,
             head_hidden=c.head_hidden))
         if g is not None:
             self.policy.encoder.load_state_dict(g.state_dict())
@@ -203,6 +206,13 @@ class MemoryAgent(nn.Module):
         agent = cls(config, reach, encoder_norm=extra.get("encoder_norm"))
         agent.load_state_dict(weights)
         return agent.to(map_location).eval()
+
+    def checkpoint_extras(self) -> dict:
+        """What ``from_checkpoint`` reads from a checkpoint's ``memnav`` entry besides the
+        weights: the stage-1 network's architecture and the policy encoder's norm."""
+        reach = self.reach
+        return {"reachability_net": None if reach is None else dict(reach.args),
+                "encoder_norm": self.policy.config.norm}
 
     def train(self, mode: bool = True) -> "MemoryAgent":
         super().train(mode)

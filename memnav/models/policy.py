@@ -50,6 +50,11 @@ class PolicyConfig:
     """Also read the cosine similarities of every current view's features with every goal
     view's (``views**2`` numbers), in the LSTM input and the heads (not in the paper: which
     view looks like the goal is where to go, and summing the goal's views loses that)."""
+    goal_fusion: bool = False
+    """Also feed the LSTM the goal (an FC layer over its views' features) and a learned
+    match of every current view with every goal view (a shared FC layer over the product of
+    their normalised features), not in the paper: the paper joins the goal only after the
+    LSTM, so the recurrent state cannot carry where the goal was seen."""
     aux_outputs: int = 0
     """Outputs of an auxiliary head over the heads' input (``aux``; 0: none), trained by a
     supervised loss (``PPOConfig.aux_coef``) and never read by the actor."""
@@ -60,6 +65,10 @@ class PolicyConfig:
     attention_layers: int = 4
     heads: int = 4
     d_model: int = 256
+
+
+PAIR_FEATURES = 16
+"""Features per (current view, goal view) pair of ``PolicyConfig.goal_fusion``."""
 
 
 class MemoryAttention(nn.Module):
@@ -108,7 +117,13 @@ class ActorCritic(nn.Module):
         self.obs_fc = nn.Sequential(nn.Linear(c.views * d, c.hidden), nn.ReLU())
         self.prev_action = nn.Embedding(c.num_actions + 1, c.action_embed)  # +1: "no action"
         score = int(c.goal_score) + (c.views ** 2 if c.view_similarity else 0)
-        self.lstm = nn.LSTM(c.hidden + c.action_embed + score, c.hidden, c.lstm_layers)
+        fusion = 0
+        if c.goal_fusion:
+            self.goal_fc = nn.Sequential(nn.Linear(c.views * d, c.hidden), nn.ReLU())
+            self.pair_fc = nn.Sequential(nn.Linear(d, PAIR_FEATURES), nn.ReLU())
+            fusion = c.hidden + c.views ** 2 * PAIR_FEATURES
+        self.lstm = nn.LSTM(c.hidden + c.action_embed + score + fusion, c.hidden,
+                            c.lstm_layers)
         joint = c.hidden + d + score
         self.attention = None
         if c.memory:
@@ -141,6 +156,13 @@ class ActorCritic(nn.Module):
         c = self.config
         z = torch.zeros(c.lstm_layers, batch, c.hidden, device=device)
         return z, z.clone()
+
+    def _fuse(self, feats: torch.Tensor, goal_feats: torch.Tensor) -> list[torch.Tensor]:
+        """The goal's embedding and the view-by-view match ``(N, V*V*PAIR_FEATURES)``."""
+        a, g = (nn.functional.normalize(f, dim=-1) for f in (feats, goal_feats))
+        # unit vectors' products are ~1/D per entry: scaled by D, the FC sees O(1) inputs
+        pairs = a.unsqueeze(2) * g.unsqueeze(1) * a.shape[-1]
+        return [self.goal_fc(goal_feats.flatten(1)), self.pair_fc(pairs).flatten(1)]
 
     def encode_views(self, pano: torch.Tensor) -> torch.Tensor:
         """Per-view features ``(B, V, D)`` of panoramas ``(B, V, ...)`` (no gradient into a
@@ -191,6 +213,8 @@ class ActorCritic(nn.Module):
         if self.config.view_similarity:
             a, g = (nn.functional.normalize(f, dim=-1) for f in (feats, goal_feats))
             score.append(torch.einsum("nvd,nwd->nvw", a, g).flatten(1))
+        if self.config.goal_fusion:
+            parts += self._fuse(feats, goal_feats)
         x = torch.cat(parts + score, -1).view(t, b, -1)
         h, c = state
         outs = []
