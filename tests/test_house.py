@@ -187,3 +187,18 @@ def test_spec_is_not_mutated_by_validation():
     before = copy.deepcopy(spec.to_dict())
     HouseSpec.from_dict(spec.to_dict())
     assert spec.to_dict() == before
+
+
+def test_every_seed_of_the_first_train_val_test_houses_generates():
+    """Training on many houses reads far past the 72 default train seeds: every seed must
+    build. house_000228 (a door as wide as its wall) and house_001403 (a corridor that just
+    fits) drew from intervals that float error had made empty; 228 stopped a 240-house
+    collection."""
+    seeds = [*range(600), 1403, *range(100_000, 100_100), *range(200_000, 200_100)]
+    for seed in seeds:
+        spec = generate_house(seed)
+        for dr in spec.doors:
+            axis, line, lo, hi = shared_wall(spec.rooms[dr.a], spec.rooms[dr.b])
+            along = dr.x if axis == "x" else dr.y
+            # within the wall (the margin may give way to a wall-wide door by rounding)
+            assert lo - 1e-3 <= along - dr.width / 2 and along + dr.width / 2 <= hi + 1e-3, seed

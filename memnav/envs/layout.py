@@ -81,6 +81,12 @@ def _uniform(rng: np.random.Generator, r: tuple[float, float]) -> float:
     return float(rng.uniform(r[0], r[1]))
 
 
+def _between(rng: np.random.Generator, a: float, b: float) -> float:
+    """A uniform draw from [a, b]; where a size check passed with equality, float error can
+    put ``b`` a hair below ``a`` (houses 228 and 1403 failed so), and the draw is ``a``."""
+    return float(rng.uniform(a, max(a, b)))
+
+
 # ----------------------------------------------------------------------------- rooms
 
 
@@ -95,7 +101,7 @@ def _split(rng: np.random.Generator, rect: Rect, min_room: float) -> tuple[Rect,
         return None
     along_x = can_x and (not can_y or (w > d * 1.15) or (w >= d / 1.15 and rng.random() < 0.5))
     lo, hi = (x0, x1) if along_x else (y0, y1)
-    cut = _snap(rng.uniform(lo + min_room, hi - min_room))
+    cut = _snap(_between(rng, lo + min_room, hi - min_room))
     cut = min(max(cut, lo + min_room), hi - min_room)
     if along_x:
         return (x0, y0, cut, y1), (cut, y0, x1, y1)
@@ -114,7 +120,7 @@ def _rooms(rng: np.random.Generator, cfg: HouseConfig, w: float, d: float
     if target >= 4 and rng.random() < cfg.corridor_prob and long_side >= 4 * cfg.min_room + cw:
         # a corridor across the short side, with rooms on both of its sides
         lo = 2 * cfg.min_room
-        start = _snap(rng.uniform(lo, long_side - lo - cw))
+        start = _snap(_between(rng, lo, long_side - lo - cw))
         if w >= d:
             pending = [(0.0, 0.0, start, d), (start + cw, 0.0, w, d)]
             corridor = (start, 0.0, start + cw, d)
@@ -196,8 +202,9 @@ def _doors(rng: np.random.Generator, cfg: HouseConfig, rooms: list[Room], t: flo
         room_for = hi - lo - 2 * margin
         width = round(math.floor(min(_uniform(rng, cfg.door_width), room_for) / SNAP + 1e-6)
                       * SNAP, 4)
-        c = _snap(rng.uniform(lo + margin + width / 2, hi - margin - width / 2))
-        c = min(max(c, lo + margin + width / 2), hi - margin - width / 2)
+        a, b = lo + margin + width / 2, hi - margin - width / 2
+        c = _snap(_between(rng, a, b))  # a door as wide as its wall: b may round below a
+        c = min(max(c, a), max(a, b))
         x, y = (c, line) if axis == "x" else (line, c)
         doors.append(Door(a=i, b=j, axis=axis, x=round(x, 4), y=round(y, 4), width=width,
                           height=_snap(_uniform(rng, cfg.door_height))))
@@ -415,7 +422,7 @@ def _sample_pose(rng: np.random.Generator, place: str, w: float, d: float, box: 
         s = float(rng.choice([0.0, 1.0]))
         along = w / 2 + s * (length - w) + (0.02 if s == 0 else -0.02)
     else:
-        along = float(rng.uniform(w / 2, length - w / 2))
+        along = _between(rng, w / 2, length - w / 2)
     if side == 0:
         return x0 + along, y0 + d / 2, yaw
     if side == 1:
