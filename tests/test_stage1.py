@@ -153,6 +153,9 @@ pipeline(
     assert summary["heldout_episodes"] == 2
     lo, hi = summary["heldout_success_ci"]
     assert 0 <= lo <= summary["heldout_success"] <= hi <= 1
+    # a success came within the success distance and stopped
+    assert summary["heldout_success"] <= summary["heldout_reached"] <= 1
+    assert summary["heldout_success"] <= summary["heldout_stopped"] <= 1
     config = (tmp_path / "ppo_ep_memory_cpu" / "version_0" / "config.yaml").read_text()
     assert "reachability_cpu/version_0/checkpoints/best" in config
     assert "il_ep_memory_cpu/version_0/checkpoints/last.ckpt" in config

@@ -24,7 +24,9 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
                   difficulties: tuple[str, ...] = ("easy", "medium"), max_steps: int = 80,
                   seed: int = 0, split: str = "test") -> dict:
     """Runs the check; returns the summary fields: ``heldout_success`` (and ``_ci``,
-    ``heldout_spl``), ``blind_success`` (and ``_ci``, ``blind_walker``),
+    ``heldout_spl``), ``heldout_reached`` (share of episodes that came within the success
+    distance at some step), ``heldout_stopped`` (share ended by STOP before the step
+    limit), ``blind_success`` (and ``_ci``, ``blind_walker``),
     ``heldout_episodes``, ``heldout_above_blind`` and the per-bin table
     (``heldout_results``)."""
     c = agent.config
@@ -33,11 +35,19 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
                       max_steps=max_steps)
     n = scenes * episodes_per_scene
     env = ImageNavEnv(cfg)
+    dist: list[float] = []  # on_step runs after each reset and each step
+
+    def on_step(env, obs, info, agent) -> None:
+        dist.append(float(info["distance_to_goal"]))
+
     try:
         results = run_episodes(PolicyAgent(agent, greedy=True, seed=seed), env, n, seed=seed,
-                               trajectories=False)
+                               trajectories=False, on_step=on_step)
     finally:
         env.close()
+    ends = np.cumsum([r["episode_length"] + 1 for r in results])
+    reached = [min(d) <= cfg.success_distance for d in np.split(np.array(dist), ends[:-1])]
+    stopped = [r["episode_length"] < max_steps for r in results]
     wins = sum(bool(r["success"]) for r in results)
     policy = wilson(wins, len(results))
     blind = blind_references(cfg, n, seed=seed)[0]
@@ -46,6 +56,8 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
             "heldout_spl": float(np.mean([r["spl"] for r in results])),
             "heldout_episode_length": float(np.mean([r["episode_length"] for r in results])),
             "heldout_episodes": len(results), "heldout_split": split,
+            # where a policy fails: never near the goal, or there without stopping
+            "heldout_reached": float(np.mean(reached)), "heldout_stopped": float(np.mean(stopped)),
             "heldout_difficulties": list(difficulties),
             "blind_success": walker.mean, "blind_success_ci": [walker.low, walker.high],
             "blind_walker": blind["walker"],
