@@ -1,6 +1,7 @@
 import gzip
 import json
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -100,7 +101,82 @@ def test_reads_the_public_dataset_layout(tmp_path):
     (ep,) = E.load_episodes(path)
     assert ep.start[:2] == (1.0, 2.0) and ep.goal[:2] == (2.0, 3.5)
     assert abs(ep.start[2]) == pytest.approx(math.pi)  # theta = 90 deg about +y faces -x
-    assert ep.goal_radius == 1.0 and -math.pi <= ep.goal[2] <= math.pi
+    assert ep.goal_radius is None  # null: the env's success_distance
+    assert ep.goal[2] == pytest.approx(E.default_goal_yaw("7"))
+
+
+def _dataset_item(k: int) -> dict:
+    """An episode as the image-goal-nav-dataset has it, plus what a user's file may carry:
+    integer ids, heights, null radii, keys memnav does not use, a quaternion with w < 0."""
+    theta = 1.1 + 2.3 * k  # w = cos(theta / 2) < 0 for k = 1
+    return {"episode_id": k, "scene_id": "gibson/Adrian.glb",
+            "start_position": [1.25 + k, 0.163, -2.5], "info": {
+                "geodesic_distance": 2.4 + k, "difficulty": "easy", "euclid": 2.1},
+            "start_rotation": [0.0, math.sin(theta / 2), 0.0, math.cos(theta / 2)],
+            "goals": [{"position": [2.0, 0.163 + 0.01 * k, -3.5], "radius": None,
+                       "object_id": 12}, {"position": [0.0, 0.0, 0.0], "radius": 0.2}],
+            "shortest_paths": None, "start_room": None, "scene_dataset": "gibson",
+            "object_category": None}
+
+
+@pytest.mark.parametrize("fmt, name", [("imagenav", "d.json"), ("habitat", "d.json.gz")])
+def test_dataset_files_round_trip_losslessly(tmp_path, fmt, name):
+    items = [_dataset_item(k) for k in range(3)]
+    src = tmp_path / ("src_" + name)
+    raw = json.dumps(items if fmt == "imagenav" else {"episodes": items}).encode()
+    src.write_bytes(gzip.compress(raw) if name.endswith(".gz") else raw)
+    eps = E.load_episodes(src)
+    assert [e.episode_id for e in eps] == [0, 1, 2]  # the JSON type is kept
+    assert eps[1].start_height == pytest.approx(0.163)
+    assert eps[2].goal_height == pytest.approx(0.183)
+    out = E.save_episodes(eps, tmp_path / name, format=fmt)
+    data = out.read_bytes()
+    data = gzip.decompress(data) if name.endswith(".gz") else data
+    assert data == raw  # byte for byte: what memnav did not change it writes back as read
+
+
+def test_what_changed_is_written_and_what_memnav_adds_is_kept_apart(tmp_path):
+    (ep,) = E.load_episodes(_write(tmp_path / "one.json", [_dataset_item(1)]))
+    ep.start = (ep.start[0] + 1.0, ep.start[1], ep.start[2])
+    ep.goal = (ep.goal[0], ep.goal[1], 0.3)  # a heading other than Habitat's default
+    ep.shortest_path = [(2.25, 2.5), (2.0, 3.5)]
+    (d,) = json.loads(E.save_episodes([ep], tmp_path / "out.json").read_text())
+    src = _dataset_item(1)
+    assert d["start_position"] == [3.25, 0.163, -2.5]  # x moved, the height kept
+    assert d["start_rotation"] == src["start_rotation"]
+    assert d["goals"] == src["goals"]  # no "rotation" key added to Habitat's goal object
+    assert d["shortest_paths"] is None and d["memnav"]["shortest_path"] == [
+        [2.25, 0.0, -2.5], [2.0, 0.0, -3.5]]
+    assert {k for k in d if k not in src} == {"memnav"}
+    (back,) = E.load_episodes(tmp_path / "out.json")
+    assert back.goal[2] == pytest.approx(0.3) and back.shortest_path == ep.shortest_path
+
+
+def _write(path, items):
+    path.write_text(json.dumps(items))
+    return path
+
+
+def test_goal_heading_follows_habitats_rule():
+    """Habitat's ImageGoalSensor: seed = abs(hash(id)) % 2**32, RandomState(seed).uniform(0,
+    2 pi). The constants are MT19937's first doubles for seeds 7, 2 and 5 (NumPy's
+    ``RandomState(s).random_sample()``); hash of an int is the int, except hash(-1) == -2,
+    and ints reduce modulo 2**61 - 1."""
+    first = {7: 0.07630828937395717, 2: 0.43599490214200376, 5: 0.22199317108973948}
+    for eid, seed in ((7, 7), (2, 2), (-2, 2), (-1, 2), (5, 5), (2 ** 61 - 1 + 5, 5)):
+        assert E.goal_heading_angle(eid) == pytest.approx(2 * math.pi * first[seed], abs=1e-12)
+    # string ids (Habitat salts their hash per process): a stable crc32 seed instead
+    assert E.goal_heading_angle("ep-1") == E.goal_heading_angle("ep-1")
+    assert E.goal_heading_angle("ep-1") != E.goal_heading_angle("ep-2")
+    # the quaternion [0, sin(a/2), 0, cos(a/2)] about Habitat's up axis is yaw a + pi/2
+    a = E.goal_heading_angle(7)
+    assert E.default_goal_yaw(7) == pytest.approx(a + math.pi / 2)
+    item = _dataset_item(7)
+    (ep,) = E.load_episodes(_write(Path(tempfile.mkdtemp()) / "h.json", [item]))
+    assert ep.goal[2] == pytest.approx(a + math.pi / 2)
+    item["goals"][0]["rotation"] = [0.0, 0.0, 0.0, 1.0]  # a file's own rotation is kept
+    (ep,) = E.load_episodes(_write(Path(tempfile.mkdtemp()) / "h.json", [item]))
+    assert ep.goal[2] == pytest.approx(math.pi / 2)
 
 
 @pytest.mark.parametrize("content, message", [
@@ -116,7 +192,16 @@ def test_reads_the_public_dataset_layout(tmp_path):
     (b'[{"episode_id": "e3", "scene_id": "s", "start_position": [0, 0, 0], '
      b'"start_rotation": [0.5, 0, 0.5, 0.7], "goals": [{"position": [0, 0, 0]}]}]',
      "not about the up axis"),
-])
+    (b'[]', "no episodes in this file"),
+    (b'{"episodes": []}', "no episodes in this file"),
+] + [(json.dumps([dict(_dataset_item(0), **change)]).encode(), message) for change, message in [
+    ({"goals": [{"position": [0, 0, 0], "radius": 0}]}, r"goals\[0\].radius: expected a pos"),
+    ({"goals": [{"position": [0, 0, 0], "radius": -1.0}]}, "radius: expected a positive"),
+    ({"info": {"geodesic_distance": float("inf")}}, "info.geodesic_distance: expected a fin"),
+    ({"info": {"geodesic_distance": float("nan")}}, "info.geodesic_distance: expected a fin"),
+    ({"info": {}}, "info.geodesic_distance: expected a finite number >= 0, got None"),
+    ({"episode_id": 1.5}, "episode_id: expected a string or an integer"),
+]])
 def test_bad_episode_files_name_file_and_episode(tmp_path, content, message):
     path = tmp_path / "bad.json.gz"
     path.write_bytes(content)

@@ -127,6 +127,30 @@ def test_success_needs_stop_near_goal(env):
         env.step(Action.MOVE_FORWARD)
 
 
+def test_an_episodes_own_radius_decides_success(env):
+    """A file's ``goals[0].radius`` is honoured; ``None`` falls back to success_distance."""
+    env.reset(seed=3)
+    ep = env.episode
+    d0 = env.unwrapped._d0
+    for radius, wins in ((d0 + 0.5, True), (None, d0 < env.config.success_distance)):
+        env.reset(options={"episode": Episode("r", ep.scene_id, ep.start, ep.goal,
+                                              ep.geodesic_distance, "easy", goal_radius=radius)})
+        assert env.success_radius == (radius or env.config.success_distance)
+        *_, info = env.step(Action.STOP)
+        assert info["success"] == wins
+    assert d0 > env.config.success_distance  # so the two cases differ
+
+
+@pytest.mark.parametrize("action", [1.7, 0.5, 2.0, np.array([1, 2]), np.array([1]), "1", True,
+                                    4, -1])
+def test_non_integer_actions_are_refused(env, action):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action: expected an integer in 0\.\.3"):
+        env.step(action)
+    _, _, term, _, _ = env.step(np.int64(Action.TURN_LEFT))  # NumPy integers are actions
+    assert not term
+
+
 def test_truncation_after_max_steps():
     e = ImageNavEnv(ImageNavConfig(**SMALL, max_steps=5, render_observations=False))
     e.reset(seed=0)

@@ -8,6 +8,25 @@ On disk an episode follows the public image-goal-nav-dataset (Habitat) layout: a
 "start_room"}``, optionally wrapped as ``{"episodes": [...]}`` (Habitat's wrapper), gzipped
 when the name ends in ``.gz``.
 
+Files read are written back losslessly: an ``Episode`` read from a file keeps the object it
+came from (``Episode.source``), and ``save_episodes`` writes that object back with only what
+changed replaced. ``episode_id`` keeps its JSON type, positions keep all three coordinates
+(Habitat's height y is data: memnav takes floor heights from its scenes), ``start_rotation``
+and ``goals[].rotation`` are kept as written (a quaternion and its negation are the same
+rotation: one that is re-written has ``w >= 0`` up to the ``yaw`` range), ``goals[].radius``
+stays as given (``null`` means the env's ``success_distance``), and keys memnav does not use
+stay verbatim at episode and goal level. What memnav knows and the source lacked (a goal
+heading other than Habitat's default, a difficulty other than the geodesic's bin, a shortest
+path, a start room) goes under one episode key ``"memnav"``, a name Habitat does not use.
+
+Goal heading: a file without ``goals[0].rotation`` (the public dataset has none) gets the
+heading Habitat's ``ImageGoalSensor`` derives from the id: ``seed = abs(hash(episode_id)) %
+2**32``, ``angle = numpy.random.RandomState(seed).uniform(0, 2 pi)``, a rotation by
+``angle`` about Habitat's up axis (``goal_heading_angle``). For integer ids ``hash`` is the
+id itself, so memnav shows the same goal view as Habitat. Python salts ``hash`` of strings
+per process, so for string ids Habitat's heading is not reproducible even by Habitat; memnav
+then seeds with ``zlib.crc32(episode_id.encode("utf-8"))``, stable across runs.
+
 Frames: memnav works in MuJoCo's z-up frame (x east, y north, z up; yaw CCW from +x).
 Habitat is y-up with agents looking down -z. Positions map as ``(x_h, y_h, z_h) =
 (x, z, -y)`` (a proper rotation), so the floor is ``y_h = 0``. A Habitat heading is a
@@ -18,10 +37,12 @@ in MuJoCo, hence ``yaw = theta + pi/2``.
 
 from __future__ import annotations
 
+import copy
 import gzip
 import json
 import logging
 import math
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -45,16 +66,25 @@ FORMATS = ("imagenav", "habitat")
 class Episode:
     """One start/goal pair in memnav's frame; ``geodesic_distance`` in metres."""
 
-    episode_id: str
+    episode_id: str | int
+    """As the file has it (the public dataset's ids are integers); generated ids are strings."""
     scene_id: str
     start: tuple[float, float, float]
+    """(x, y, yaw) in memnav's frame."""
     goal: tuple[float, float, float]
     geodesic_distance: float
     difficulty: str
-    goal_radius: float = 1.0
+    goal_radius: float | None = 1.0
+    """The success distance of this episode; None: the env's ``success_distance``."""
     shortest_path: list[tuple[float, float]] | None = None
     start_room: int | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    """Episode keys memnav does not use, written back verbatim."""
+    start_height: float = 0.0
+    """Habitat's y of the start (data only: the env stands on its scene's floor)."""
+    goal_height: float = 0.0
+    source: dict[str, Any] | None = field(default=None, repr=False, compare=False)
+    """The object read from a file, written back with only what changed replaced."""
 
 
 # ----------------------------------------------------------------------------- frames
@@ -179,25 +209,109 @@ def generate_episodes(grid: NavGrid, scene_id: str, counts: dict[str, int],
 # ----------------------------------------------------------------------------- file format
 
 
+def goal_heading_angle(episode_id: str | int) -> float:
+    """Habitat's goal heading for an episode without one (radians about Habitat's up axis,
+    in [0, 2 pi)): ``ImageGoalSensor``'s rule, with a stable seed for string ids (module
+    docstring)."""
+    if isinstance(episode_id, str):
+        seed = zlib.crc32(episode_id.encode("utf-8"))
+    else:
+        seed = abs(hash(episode_id)) % 2 ** 32
+    return float(np.random.RandomState(seed).uniform(0, 2 * np.pi))
+
+
+def default_goal_yaw(episode_id: str | int) -> float:
+    """``goal_heading_angle`` as a yaw in memnav's frame."""
+    angle = goal_heading_angle(episode_id)
+    return habitat_rotation_to_yaw([0.0, math.sin(angle / 2), 0.0, math.cos(angle / 2)])
+
+
+def _path_dicts(path: list[tuple[float, float]] | None) -> list | None:
+    return None if path is None else [[to_habitat_position(x, y) for x, y in path]]
+
+
 def episode_to_dict(ep: Episode) -> dict[str, Any]:
+    """The file object of ``ep``: its source with what changed replaced (module docstring),
+    or memnav's full layout for a generated episode."""
+    if ep.source is not None:
+        return _updated_source(ep)
     return {
         "episode_id": ep.episode_id,
         "scene_id": ep.scene_id,
-        "start_position": to_habitat_position(ep.start[0], ep.start[1]),
+        "start_position": to_habitat_position(ep.start[0], ep.start[1], ep.start_height),
         "start_rotation": yaw_to_habitat_rotation(ep.start[2]),
         "info": {"geodesic_distance": ep.geodesic_distance, "difficulty": ep.difficulty},
-        "goals": [{"position": to_habitat_position(ep.goal[0], ep.goal[1]),
+        "goals": [{"position": to_habitat_position(ep.goal[0], ep.goal[1], ep.goal_height),
                    "radius": ep.goal_radius,
                    "rotation": yaw_to_habitat_rotation(ep.goal[2])}],
-        "shortest_paths": None if ep.shortest_path is None else [
-            [to_habitat_position(x, y) for x, y in ep.shortest_path]],
+        "shortest_paths": _path_dicts(ep.shortest_path),
         "start_room": ep.start_room,
         **ep.extra,
     }
 
 
+def _same_yaw(a: float, b: float) -> bool:
+    return abs((a - b + math.pi) % (2 * math.pi) - math.pi) < 1e-6
+
+
+def _same_position(v: Any, x: float, y: float, h: float) -> bool:
+    return isinstance(v, list) and len(v) == 3 and np.allclose(
+        from_habitat_position(v), (x, y, h), rtol=0, atol=1e-6)
+
+
+def _updated_source(ep: Episode) -> dict[str, Any]:
+    out = copy.deepcopy(ep.source)
+    added = {}  # what memnav knows and the source lacked
+    out.pop("memnav", None)
+    out["episode_id"] = ep.episode_id
+    if str(out.get("scene_id")) != ep.scene_id:
+        out["scene_id"] = ep.scene_id
+    if not _same_position(out.get("start_position"), ep.start[0], ep.start[1], ep.start_height):
+        out["start_position"] = to_habitat_position(ep.start[0], ep.start[1], ep.start_height)
+    if not _same_yaw(habitat_rotation_to_yaw(out["start_rotation"]), ep.start[2]):
+        out["start_rotation"] = yaw_to_habitat_rotation(ep.start[2])
+    goal = out["goals"][0]
+    if not _same_position(goal.get("position"), ep.goal[0], ep.goal[1], ep.goal_height):
+        goal["position"] = to_habitat_position(ep.goal[0], ep.goal[1], ep.goal_height)
+    if goal.get("radius") != ep.goal_radius:
+        goal["radius"] = ep.goal_radius
+    if goal.get("rotation") is not None:
+        if not _same_yaw(habitat_rotation_to_yaw(goal["rotation"]), ep.goal[2]):
+            goal["rotation"] = yaw_to_habitat_rotation(ep.goal[2])
+    elif not _same_yaw(default_goal_yaw(ep.episode_id), ep.goal[2]):
+        added["goal_rotation"] = yaw_to_habitat_rotation(ep.goal[2])
+    info = out.setdefault("info", {})
+    if info.get("geodesic_distance") != ep.geodesic_distance:
+        info["geodesic_distance"] = ep.geodesic_distance
+    if "difficulty" in info:
+        info["difficulty"] = ep.difficulty
+    elif ep.difficulty != difficulty_of(ep.geodesic_distance):
+        added["difficulty"] = ep.difficulty
+    # Habitat's shortest_paths hold ShortestPathPoint objects and its start_room a name:
+    # memnav's own path and room index stay under "memnav" when they differ from the file's
+    if ep.shortest_path is not None and ep.shortest_path != _read_path(out.get("shortest_paths")):
+        added["shortest_path"] = _path_dicts(ep.shortest_path)[0]
+    if ep.start_room is not None and ep.start_room != out.get("start_room"):
+        added["start_room"] = ep.start_room
+    out.update(ep.extra)
+    if added:
+        out["memnav"] = added
+    return out
+
+
 _KNOWN = {"episode_id", "scene_id", "start_position", "start_rotation", "info", "goals",
-          "shortest_paths", "start_room"}
+          "shortest_paths", "start_room", "memnav"}
+
+
+def _read_path(paths: Any) -> list[tuple[float, float]] | None:
+    """memnav's shortest path from ``shortest_paths``: the first path's points, each a
+    position or a Habitat ``ShortestPathPoint`` object (``{"position", ...}``)."""
+    if not paths:
+        return None
+    if not isinstance(paths, list) or not isinstance(paths[0], list):
+        raise ValueError("shortest_paths: expected a list of paths (lists of points)")
+    pts = [p.get("position") if isinstance(p, dict) else p for p in paths[0]]
+    return [from_habitat_position(_vec(p, 3, "shortest_paths"))[:2] for p in pts]
 
 
 def episode_from_dict(d: Any, where: str) -> Episode:
@@ -210,47 +324,59 @@ def episode_from_dict(d: Any, where: str) -> Episode:
         for key in ("episode_id", "scene_id", "start_position", "start_rotation", "goals"):
             if key not in d:
                 raise ValueError(f"missing field {key!r}")
-        sx, sy, _ = from_habitat_position(_vec(d["start_position"], 3, "start_position"))
+        if isinstance(eid, bool) or not isinstance(eid, (str, int)):
+            raise ValueError(f"episode_id: expected a string or an integer, got {eid!r}")
+        ours = d.get("memnav") or {}
+        if not isinstance(ours, dict):
+            raise ValueError(f"memnav: expected an object, got {ours!r}")
+        sx, sy, sh = from_habitat_position(_vec(d["start_position"], 3, "start_position"))
         yaw = habitat_rotation_to_yaw(_vec(d["start_rotation"], 4, "start_rotation"))
         goals = d["goals"]
         if not isinstance(goals, list) or not goals or not isinstance(goals[0], dict):
             raise ValueError("goals: expected a non-empty list of objects")
         g = goals[0]
-        gx, gy, _ = from_habitat_position(_vec(g.get("position"), 3, "goals[0].position"))
-        if "rotation" in g:
+        gx, gy, gh = from_habitat_position(_vec(g.get("position"), 3, "goals[0].position"))
+        if g.get("rotation") is not None:
             gyaw = habitat_rotation_to_yaw(_vec(g["rotation"], 4, "goals[0].rotation"))
-        else:  # the dataset may omit it: a heading fixed by the episode id
-            gyaw = (hash_unit(str(eid)) * 2 - 1) * math.pi
+        elif ours.get("goal_rotation") is not None:
+            gyaw = habitat_rotation_to_yaw(_vec(ours["goal_rotation"], 4, "memnav.goal_rotation"))
+        else:  # the public dataset has none: Habitat's heading from the id
+            gyaw = default_goal_yaw(eid)
+        radius = g.get("radius")
+        if radius is not None and not (_number(radius) and radius > 0):
+            raise ValueError(f"goals[0].radius: expected a positive number or null, got "
+                             f"{radius!r}")
         info = d.get("info") or {}
-        geo = float(info.get("geodesic_distance", math.nan))
-        diff = info.get("difficulty") or difficulty_of(geo)
+        if not isinstance(info, dict):
+            raise ValueError(f"info: expected an object, got {info!r}")
+        geo = info.get("geodesic_distance")
+        if not (_number(geo) and geo >= 0):
+            raise ValueError("info.geodesic_distance: expected a finite number >= 0, got "
+                             f"{geo!r}")
+        diff = info.get("difficulty") or ours.get("difficulty") or difficulty_of(geo)
         if diff not in DIFFICULTIES:
             raise ValueError(f"info.difficulty: unknown {diff!r}")
-        paths = d.get("shortest_paths")
-        path = None
-        if paths:
-            path = [from_habitat_position(_vec(p, 3, "shortest_paths"))[:2] for p in paths[0]]
+        path = _read_path([ours["shortest_path"]]) if ours.get("shortest_path") else \
+            _read_path(d.get("shortest_paths"))
+        room = ours["start_room"] if ours.get("start_room") is not None else d.get("start_room")
         return Episode(
-            episode_id=str(eid), scene_id=str(d["scene_id"]), start=(sx, sy, yaw),
-            goal=(gx, gy, gyaw), geodesic_distance=geo, difficulty=diff,
-            goal_radius=float(g.get("radius", 1.0) or 1.0), shortest_path=path,
-            start_room=d.get("start_room"), extra={k: v for k, v in d.items() if k not in _KNOWN})
+            episode_id=eid, scene_id=str(d["scene_id"]), start=(sx, sy, yaw),
+            goal=(gx, gy, gyaw), geodesic_distance=float(geo), difficulty=diff,
+            goal_radius=None if radius is None else float(radius), shortest_path=path,
+            start_room=room, extra={k: v for k, v in d.items() if k not in _KNOWN},
+            start_height=sh, goal_height=gh, source=copy.deepcopy(d))
     except (ValueError, TypeError) as e:
         raise ValueError(f"{where}: {e}") from None
 
 
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _vec(v: Any, n: int, name: str) -> list[float]:
-    if not isinstance(v, (list, tuple)) or len(v) != n or not all(
-            isinstance(x, (int, float)) and math.isfinite(x) for x in v):
+    if not isinstance(v, (list, tuple)) or len(v) != n or not all(_number(x) for x in v):
         raise ValueError(f"{name}: expected {n} finite numbers, got {v!r}")
     return list(v)
-
-
-def hash_unit(text: str) -> float:
-    """A stable number in [0, 1) from a string (Python's hash() is salted per process)."""
-    import zlib
-
-    return zlib.crc32(text.encode()) / 2 ** 32
 
 
 def difficulty_of(geodesic: float) -> str:
@@ -293,6 +419,8 @@ def load_episodes(path: str | Path) -> list[Episode]:
         data = data["episodes"]
     if not isinstance(data, list):
         raise ValueError(f"{path}: expected a list of episodes, got {type(data).__name__}")
+    if not data:
+        raise ValueError(f"{path}: no episodes in this file")
     return [episode_from_dict(d, f"{path}: episode {i}") for i, d in enumerate(data)]
 
 

@@ -107,6 +107,16 @@ def soft_spl(distance_to_goal: float, start_distance: float, shortest: float,
     return progress * (shortest / max(shortest, path_length) if shortest > 0 else 1.0)
 
 
+def _action_index(action: Any, n: int) -> int:
+    """An action as an int in 0..n-1: a Python or NumPy integer, or a 0-d integer array.
+    Anything else (1.7, 0.5, an array, a string, a bool) is refused rather than truncated:
+    ``int(0.5)`` would be STOP."""
+    a = np.asarray(action) if not isinstance(action, (str, bytes)) else None
+    if a is not None and a.ndim == 0 and a.dtype.kind in "iu" and 0 <= int(a) < n:
+        return int(a)
+    raise ValueError(f"action: expected an integer in 0..{n - 1}, got {action!r}")
+
+
 class ImageNavEnv(gym.Env):
     """Image-goal navigation in memnav houses. See the module docstring."""
 
@@ -250,15 +260,13 @@ class ImageNavEnv(gym.Env):
     def step(self, action):
         if self._episode is None or self._done:
             raise RuntimeError("step() called before reset() or after the episode ended")
-        a = int(action)
-        if not self.action_space.contains(a):
-            raise ValueError(f"action: expected 0..{self.action_space.n - 1}, got {action!r}")
+        a = _action_index(action, self.action_space.n)
         cfg = self.config
         reward = cfg.slack_reward
         terminated = False
         if a == Action.STOP:
             terminated = True
-            self._success = self._prev_d < cfg.success_distance
+            self._success = self._prev_d < self.success_radius
             reward += cfg.success_reward if self._success else cfg.failed_stop_reward
         else:
             new, collided = self._scene.mover.step(self.pose, a)
@@ -337,6 +345,13 @@ class ImageNavEnv(gym.Env):
     @property
     def episode(self) -> Episode | None:
         return self._episode
+
+    @property
+    def success_radius(self) -> float:
+        """The current episode's own success distance (its file's ``goals[0].radius``), else
+        the config's ``success_distance``."""
+        r = self._episode.goal_radius if self._episode is not None else None
+        return self.config.success_distance if r is None else float(r)
 
     @property
     def goal_field(self) -> np.ndarray:

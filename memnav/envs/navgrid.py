@@ -33,6 +33,12 @@ class GridConfig:
     """Geometry between these heights (metres above the floor) blocks the agent."""
     floor_tolerance: float = 0.15
     """With floor support (scans): upward faces this close to the floor height are floor."""
+    min_area: float = 0.5
+    """An island smaller than this (m^2) is no navigable area: the agent could not move."""
+    open_fraction: float = 0.5
+    """With floor support: a scene whose enclosed floor (not reachable from the raster's
+    border) is less than this share of all its free floor is open (a stage, a scan with
+    openings): all of its floor is navigable, not just the enclosed part."""
     floor_gap: float = 0.1
     """With floor support: scan holes in the floor narrower than about twice this (at least
     two cells) are closed (unscanned specks under furniture); wider ones are holes."""
@@ -97,10 +103,18 @@ class NavGrid:
             closed = ndimage.binary_closing(np.pad(support, g), structure=np.ones((3, 3)),
                                             iterations=g)[g:-g, g:-g]
             self.free &= ndimage.binary_erosion(closed, structure=disk) if k else closed
-            if not (self.free & ~outdoors).any():
-                # walls with openings onto unscanned space: the floor alone bounds the scene
-                outdoors[:] = False
         labels, n = ndimage.label(self.free)
+        self.open = False
+        """Whether the scene has no enclosure: its floor alone bounds it (mesh scenes)."""
+        if outdoors is not None:
+            inside = np.bincount(labels.ravel(), minlength=n + 1)
+            inside[0] = 0
+            inside[np.unique(labels[outdoors])] = 0
+            # walls with openings onto unscanned space, or no walls at all (a stage): if less
+            # than half the floor is enclosed, the floor alone bounds the scene, as a navmesh
+            if inside.max(initial=0) < config.open_fraction * self.free.sum():
+                outdoors[:] = False
+                self.open = True
         sizes = np.bincount(labels.ravel(), minlength=n + 1)
         sizes[0] = 0
         # space connected to the raster's border is outside the building: never sampled,
@@ -109,9 +123,11 @@ class NavGrid:
         inner[_border_labels(labels) if outdoors is None else np.unique(labels[outdoors])] = 0
         if enclosed_only or inner.any():
             sizes = inner
-        if not sizes.any():
+        if sizes.max(initial=0) * self.res ** 2 < config.min_area:
             raise ValueError("scene has no navigable area inside it at this height band and "
-                             f"agent radius {config.agent_radius} m")
+                             f"agent radius {config.agent_radius} m (largest free region "
+                             f"{sizes.max(initial=0) * self.res ** 2:.2f} m^2, less than "
+                             f"GridConfig.min_area {config.min_area} m^2)")
         self.island = labels == int(sizes.argmax())
 
     # ------------------------------------------------------------------ construction
@@ -144,10 +160,23 @@ class NavGrid:
             hulls.append(world[:, :2])
         floors = [t for t in floors if len(t)]
         # the raster spans the obstacles (a ground plane under an export must not make it
-        # huge); floors only where there is nothing else
+        # huge); floors only where there is nothing else, or where the scene is open
         flat = [f[:, :, :2].reshape(-1, 2) for f in floors]
         pts = np.concatenate(hulls + segments if hulls or segments else flat) \
             if hulls or segments or flat else np.zeros((1, 2))
+        grid = cls._rasterise(hulls, segments, floors if floor_support else None, pts, cfg,
+                              enclosed_only)
+        if grid.open and flat:
+            wide = np.concatenate([pts, *flat])
+            if (wide.min(0) < pts.min(0)).any() or (wide.max(0) > pts.max(0)).any():
+                grid = cls._rasterise(hulls, segments, floors, wide, cfg, enclosed_only)
+        return grid
+
+    @classmethod
+    def _rasterise(cls, hulls: list, segments: list, floors: list | None, pts: np.ndarray,
+                   cfg: GridConfig, enclosed_only: bool) -> "NavGrid":
+        """The grid over the bounds of ``pts``: convex ``hulls`` and band ``segments``
+        (triangles) occupied; ``floors`` (triangles; None: no floor support) support."""
         margin = cfg.agent_radius + 2 * cfg.resolution
         lo = pts.min(0) - margin
         hi = pts.max(0) + margin
@@ -166,7 +195,7 @@ class NavGrid:
             cv2.fillPoly(occ, [poly], 1, lineType=cv2.LINE_8, shift=4)
             cv2.polylines(occ, [poly], True, 1, lineType=cv2.LINE_8, shift=4)
         support = None
-        if floor_support:
+        if floors is not None:
             support = np.zeros(shape, np.uint8)
             for tri in (px(np.concatenate(floors)[:, :, :2]) if floors else []):
                 cv2.fillConvexPoly(support, tri, 1, lineType=cv2.LINE_8, shift=4)

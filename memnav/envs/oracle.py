@@ -82,4 +82,4 @@ def follower_for(env) -> ShortestPathFollower:
     """The follower for an ImageNavEnv's current episode (privileged information)."""
     cfg = env.config
     return ShortestPathFollower(env.scene.grid, env.goal_field, env.episode.goal[:2],
-                                cfg.motion.turn_angle, stop_distance=0.8 * cfg.success_distance)
+                                cfg.motion.turn_angle, stop_distance=0.8 * env.success_radius)

@@ -2,9 +2,11 @@
 and the GLB exporter. ``load_file(path)`` compiles one into a ``LoadedModel``; every scene id,
 houses included, goes through ``memnav.envs.scene_ids.load_model``.
 
-A scene file is an MJCF ``.xml``, a mesh (``.glb .gltf .obj .ply .stl``), or a manifest
+A scene file is an MJCF ``.xml``, a mesh (``.glb .gltf .obj .ply .stl``), a manifest
 ``.json`` with ``"format": "memnav.scene/1"`` naming a mesh or MJCF file and its options
-(``up_axis``, ``scale``, ``floor_z``). The file formats (this module, ``mesh_scene``,
+(``up_axis``, ``scale``, ``floor_z``), or a Habitat stage config ``*.stage_config.json``
+(``memnav.envs.assets.stage_config``: its ``render_asset``, ``up``, ``front``, ``scale``,
+``units_to_meters``). The file formats (this module, ``mesh_scene``,
 ``gltf``, ``furniture_meshes``, ``fingerprint``) import nothing of scene ids, houses, episodes
 or scenes: ``memnav.envs.scene_ids``, ``sources`` and ``generate`` build on them.
 """
@@ -12,6 +14,7 @@ or scenes: ``memnav.envs.scene_ids``, ``sources`` and ``generate`` build on them
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -21,6 +24,8 @@ from memnav.envs.assets.mesh_scene import MeshSceneConfig, mesh_spec
 
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl")
 MANIFEST = "memnav.scene/1"
+STAGE_CONFIG = ".stage_config.json"
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -35,11 +40,21 @@ class LoadedModel:
     """Mesh scenes: navigable only over their floor (scans have openings to nowhere)."""
 
 
+def is_stage_config(path: Path) -> bool:
+    """Whether ``path`` is named as a Habitat stage config (``*.stage_config.json``)."""
+    return path.name.lower().endswith(STAGE_CONFIG)
+
+
 def manifest_target(doc, path: Path) -> Path | None:
     """The scene file that the JSON document ``doc`` read from ``path`` names, if it is a
-    manifest that names one (relative to the manifest); None otherwise."""
-    if isinstance(doc, dict) and doc.get("format") == MANIFEST and doc.get("scene"):
+    manifest or a stage config that names one (relative to it); None otherwise."""
+    if not isinstance(doc, dict):
+        return None
+    if doc.get("format") == MANIFEST and doc.get("scene"):
         return path.parent / doc["scene"]
+    if is_stage_config(path) and isinstance(doc.get("render_asset"), str) and \
+            doc["render_asset"]:
+        return path.parent / doc["render_asset"]
     return None
 
 
@@ -58,7 +73,8 @@ def is_manifest(path: Path) -> bool:
 def is_asset_file(path: Path) -> bool:
     """Whether ``load_file`` reads ``path``: a mesh or MJCF name (it need not exist: loading
     then says so) or an existing manifest. Houses (HouseSpec JSON) are not asset files."""
-    return path.suffix.lower() in (*MESH_SUFFIXES, ".xml") or is_manifest(path)
+    return path.suffix.lower() in (*MESH_SUFFIXES, ".xml") or is_stage_config(path) \
+        or is_manifest(path)
 
 
 def _manifest(path: Path) -> LoadedModel:
@@ -98,6 +114,11 @@ def load_file(path: str | Path, mesh_config: MeshSceneConfig | None = None) -> L
         except ValueError as e:
             raise ValueError(f"{path}: MuJoCo cannot load it: {e}") from e
         return LoadedModel(model, None, 0.0, source)
+    if is_stage_config(path):
+        from memnav.envs.assets.stage_config import read_stage_config
+
+        target, cfg = read_stage_config(path)
+        return load_file(target, cfg)
     if is_manifest(path):
         return _manifest(path)
     raise ValueError(f"{path}: not a scene file: expected a mesh ({' '.join(MESH_SUFFIXES)}), "

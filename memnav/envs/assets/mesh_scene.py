@@ -44,8 +44,12 @@ class MeshSceneConfig:
     """The file's up axis ('y' for glTF exports, 'z' for Gibson/Matterport scans and
     OBJ/PLY/STL); 'auto': the format's convention (.glb/.gltf y, others z), or else the
     axis with a plausible floor (warned)."""
-    scale: float = 1.0
-    """Metres per file unit."""
+    front_axis: str | None = None
+    """The file's front axis, which becomes memnav's +y (Habitat's -z), as a Habitat stage
+    config's ``front`` says; None: the smallest turn taking ``up_axis`` to +z (for 'y' that
+    makes -z the front, Habitat's default). Needs an explicit ``up_axis``."""
+    scale: float | tuple[float, float, float] = 1.0
+    """Metres per file unit; three values scale the file's x, y, z axes apart."""
     max_faces: int = 2_000_000
     """Above this many triangles in all, decimate (or refuse)."""
     decimate: bool = True
@@ -65,20 +69,52 @@ class MeshSceneConfig:
 
     def __post_init__(self):
         if self.up_axis != "auto":
-            up_rotation(self.up_axis)  # names the allowed values
-        for name in ("scale", "max_faces", "texture_size", "max_colours"):
+            up_rotation(self.up_axis, self.front_axis)  # names the allowed values
+        elif self.front_axis is not None:
+            raise ValueError(f"MeshSceneConfig.front_axis={self.front_axis!r} needs an explicit "
+                             "up_axis, not 'auto'")
+        scale = self.scale if isinstance(self.scale, (list, tuple)) else None
+        if scale is not None:
+            if len(scale) != 3 or not all(_positive(v) for v in scale):
+                raise ValueError("MeshSceneConfig.scale: expected a positive number or three, "
+                                 f"got {self.scale!r}")
+            object.__setattr__(self, "scale", tuple(float(v) for v in scale))
+        for name in ("max_faces", "texture_size", "max_colours") + (() if scale else ("scale",)):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or isinstance(v, bool) or v <= 0:
+            if not _positive(v):
                 raise ValueError(f"MeshSceneConfig.{name}: must be a positive number, got {v!r}")
 
+    @property
+    def scale3(self) -> tuple[float, float, float]:
+        s = self.scale
+        return tuple(s) if isinstance(s, tuple) else (float(s),) * 3
 
-def up_rotation(up: str) -> np.ndarray:
-    """4x4 rotation taking the ``up`` axis to +z (right-handed)."""
+
+def _positive(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+
+def _axis(name: str) -> np.ndarray:
+    v = np.zeros(3)
+    v["xyz".index(name[-1])] = -1.0 if name.startswith("-") else 1.0
+    return v
+
+
+def up_rotation(up: str, front: str | None = None) -> np.ndarray:
+    """4x4 rotation taking the ``up`` axis to +z (right-handed) and, if given, the ``front``
+    axis to +y; without ``front``, the smallest such turn."""
     if up not in UP_AXES:
         raise ValueError(f"up_axis: expected one of {UP_AXES} or 'auto', got {up!r}")
-    sign = -1.0 if up.startswith("-") else 1.0
-    v = np.zeros(3)
-    v["xyz".index(up[-1])] = sign
+    v = _axis(up)
+    if front is not None:
+        if front not in UP_AXES:
+            raise ValueError(f"front_axis: expected one of {UP_AXES}, got {front!r}")
+        f = _axis(front)
+        if abs(f @ v) > 0.5:
+            raise ValueError(f"front_axis {front!r} must be perpendicular to up_axis {up!r}")
+        out = np.eye(4)
+        out[:3, :3] = np.stack([np.cross(f, v), f, v])  # rows: right, front, up
+        return out
     z = np.array([0.0, 0.0, 1.0])
     if np.allclose(v, z):
         return np.eye(4)
@@ -186,7 +222,7 @@ def _parts(path: Path, cfg: MeshSceneConfig) -> list[_Part]:
         scene = trimesh.load(str(path), force="scene")
     except Exception as e:  # trimesh raises many types for broken files
         raise ValueError(f"{path}: cannot read as a mesh scene ({type(e).__name__}: {e})") from e
-    T = up_rotation(_read_up(path, cfg)) @ np.diag([cfg.scale] * 3 + [1.0])
+    T = up_rotation(_read_up(path, cfg), cfg.front_axis) @ np.diag([*cfg.scale3, 1.0])
     pieces: dict[str, list[trimesh.Trimesh]] = {}
     looks: dict[str, tuple] = {}  # first node's image and colour per material
     for node in scene.graph.nodes_geometry:
@@ -307,28 +343,40 @@ def _bottom_heavy(mesh: trimesh.Trimesh) -> float:
 
 
 def _orient(parts: list[_Part], path: Path, cfg: MeshSceneConfig) -> float:
-    """Checks the floor and returns its height. With ``up_axis='auto'`` a file whose
-    format convention gives no plausible floor is turned to the axis that does, with a
-    warning (Gibson and Matterport .glb scans are z-up, unlike glTF's y); with an explicit
-    axis that is an error naming the axis that looks right."""
+    """Checks the floor and returns its height.
+
+    With ``up_axis='auto'`` the file is read by its format's convention unless another axis
+    fits better, with a warning naming the axis taken: when the convention gives no
+    plausible floor (Gibson and Matterport .glb scans are z-up, unlike glTF's y), or when
+    it gives a floor with nothing standing on it and another axis gives one that has
+    (a z-up stage with a table on a slab, read y-up by convention, is upside down: its
+    slab's underside faces up too). With an explicit axis an implausible floor is an error
+    naming the axis that looks right."""
     whole = trimesh.util.concatenate([p.mesh for p in parts])
-    if _plausible(whole, cfg):
-        return floor_height(whole)
     up = _read_up(path, cfg)
-    back = np.linalg.inv(up_rotation(up))  # the file's own frame (scaled)
+    here = _plausible(whole, cfg)
+    if here and (cfg.up_axis != "auto" or _bottom_heavy(whole) > 0.05):
+        return floor_height(whole)
+    back = np.linalg.inv(up_rotation(up, cfg.front_axis))  # the file's own frame (scaled)
     options = []
     for a in UP_AXES:
         turn = up_rotation(a) @ back
         trial = whole.copy().apply_transform(turn)
         if a != up and _plausible(trial, cfg):
             # bottom-heavy first, then a positive axis (an empty room's tie), then the floor
-            rank = (_bottom_heavy(trial) <= 0.05, a.startswith("-"), -_floor_score(trial))
-            options.append((rank, a, turn))
+            heavy = _bottom_heavy(trial) > 0.05
+            rank = (not heavy, a.startswith("-"), -_floor_score(trial))
+            options.append((rank, a, turn, heavy))
     options.sort(key=lambda o: o[0])
+    if here and not (options and options[0][3]):
+        return floor_height(whole)  # nothing stands on any floor: keep the convention
     if cfg.up_axis == "auto" and options:
-        _, a, turn = options[0]
-        log.warning("%s: no plausible floor read %r-up (its format's convention); reading it "
-                    "%r-up instead (set up_axis to override)", path, up, a)
+        _, a, turn, _ = options[0]
+        why = (f"no plausible floor read {up!r}-up (its format's convention)" if not here
+               else f"read {up!r}-up (its format's convention) nothing stands on its floor")
+        log.warning("%s: %s; reading it %r-up instead, where things stand on the floor (to "
+                    "override, set up_axis in a memnav.scene/1 manifest or 'up' in a "
+                    ".stage_config.json)", path, why, a)
         for p in parts:
             p.mesh.apply_transform(turn)
         return floor_height(trimesh.util.concatenate([p.mesh for p in parts]))
@@ -347,7 +395,10 @@ def add_parts(mj: mujoco.MjSpec, parts, prefix: str, body, group: int = 0) -> No
     for k, p in enumerate(parts):
         name = f"{prefix}_{k}"
         mesh = mj.add_mesh(name=name)
-        mesh.uservert = np.asarray(p.mesh.vertices, float).ravel().tolist()
+        verts = np.asarray(p.mesh.vertices, float)
+        if len(verts) < 4:  # MuJoCo wants 4 vertices: a lone triangle gets an unused one
+            verts = np.vstack([verts, np.repeat(verts.mean(0, keepdims=True), 4 - len(verts), 0)])
+        mesh.uservert = verts.ravel().tolist()
         mesh.userface = np.asarray(p.mesh.faces, np.int32).ravel().tolist()
         mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
         kwargs = {"rgba": list(p.rgba)}

@@ -1,0 +1,87 @@
+"""Habitat stage configs (``*.stage_config.json``) read as scene manifests.
+
+habitat-sim describes a scene's static geometry ("stage") by a JSON file beside it::
+
+    {"render_asset": "van-gogh-room.glb", "up": [0, 0, 1], "front": [0, 1, 0],
+     "scale": [1, 1, 1], "units_to_meters": 1.0, ...}
+
+memnav reads what places the geometry: ``render_asset`` (a mesh, relative to the config),
+``up`` and ``front`` (the file's axes that become Habitat's up +y and front -z, i.e.
+memnav's +z and +y: ``MeshSceneConfig.up_axis`` / ``front_axis``; axis-aligned only), and
+``scale`` (a number or three) times ``units_to_meters``. Habitat's defaults apply to what
+the file leaves out: up ``[0, 1, 0]``, front ``[0, 0, -1]``, scale 1. Other keys (collision
+and semantic assets, lighting, friction, margins, ...) are ignored with one warning listing
+them.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+
+from memnav.envs.assets.mesh_scene import MeshSceneConfig
+
+log = logging.getLogger(__name__)
+
+READ = ("render_asset", "up", "front", "scale", "units_to_meters")
+_MESHES = (".glb", ".gltf", ".obj", ".ply", ".stl")
+
+
+def _axis(v, path: Path, key: str) -> str:
+    """An axis-aligned vector as an axis name ('z', '-y', ...)."""
+    ok = isinstance(v, list) and len(v) == 3 and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+    big = [k for k, x in enumerate(v) if abs(x) > 1e-6] if ok else []
+    if len(big) != 1:
+        raise ValueError(f"{path}: {key}: expected an axis-aligned vector such as [0, 0, 1], "
+                         f"got {v!r}")
+    k = big[0]
+    return ("-" if v[k] < 0 else "") + "xyz"[k]
+
+
+def _positive(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+
+def read_stage_config(path: str | Path) -> tuple[Path, MeshSceneConfig]:
+    """(the render asset's path, how to read it) from a stage config; errors name the file
+    and the key."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such stage config") from None
+    except (ValueError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: a stage config is a JSON object, got {type(doc).__name__}")
+    asset = doc.get("render_asset")
+    if not isinstance(asset, str) or not asset:
+        raise ValueError(f"{path}: render_asset: expected the stage's mesh file, got {asset!r}")
+    target = path.parent / asset
+    if target.suffix.lower() not in _MESHES:
+        raise ValueError(f"{path}: render_asset {asset!r}: expected a mesh "
+                         f"({' '.join(_MESHES)})")
+    if not target.exists():
+        raise ValueError(f"{path}: render_asset {asset!r}: no such file ({target})")
+    ignored = sorted(set(doc) - set(READ))
+    if ignored:
+        log.warning("%s: ignoring stage-config keys %s (memnav reads %s)", path, ignored,
+                    ", ".join(READ))
+    up = _axis(doc.get("up", [0, 1, 0]), path, "up")
+    front = _axis(doc.get("front", [0, 0, -1]), path, "front")
+    if up[-1] == front[-1]:
+        raise ValueError(f"{path}: front {doc.get('front', [0, 0, -1])!r} must be "
+                         f"perpendicular to up {doc.get('up', [0, 1, 0])!r}")
+    scale = doc.get("scale", 1.0)
+    scale = [scale] * 3 if _positive(scale) else scale
+    if not (isinstance(scale, list) and len(scale) == 3 and all(_positive(v) for v in scale)):
+        raise ValueError(f"{path}: scale: expected a positive number or three, got "
+                         f"{doc.get('scale')!r}")
+    units = doc.get("units_to_meters", 1.0)
+    if not _positive(units):
+        raise ValueError(f"{path}: units_to_meters: expected a positive number, got {units!r}")
+    return target, MeshSceneConfig(up_axis=up, front_axis=front,
+                                   scale=tuple(float(v) * units for v in scale))
