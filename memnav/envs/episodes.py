@@ -132,8 +132,8 @@ def _shortest_path(field: np.ma.MaskedArray, grid: NavGrid, cell: tuple[int, int
 def generate_episodes(grid: NavGrid, scene_id: str, counts: dict[str, int],
                       rng: np.random.Generator, goals_per_start: int = 10,
                       max_starts: int = 5000, patience: int = 40, goal_radius: float = 1.0,
-                      with_paths: bool = False, room_of=None, skip_unfillable: bool = False
-                      ) -> list[Episode]:
+                      with_paths: bool = False, room_of=None, skip_unfillable: bool = False,
+                      floor_height: float = 0.0) -> list[Episode]:
     """Samples ``counts[difficulty]`` episodes on ``grid``'s island.
 
     Each random start's geodesic field (one fast-marching solve) serves up to
@@ -141,7 +141,8 @@ def generate_episodes(grid: NavGrid, scene_id: str, counts: dict[str, int],
     needs episodes. Raises ``ValueError`` naming the scene and bin when the island is too
     small to fill it (no start in ``patience`` consecutive tries had a goal in the bin),
     instead of sampling forever; with ``skip_unfillable`` it logs that and drops the bin.
-    ``room_of(x, y)`` optionally labels the start room.
+    ``room_of(x, y)`` optionally labels the start room; ``floor_height`` (the scene's
+    ``floor_z``) is the episodes' height in the file (Habitat's y).
     """
     for name in counts:
         if name not in DIFFICULTIES:
@@ -193,7 +194,8 @@ def generate_episodes(grid: NavGrid, scene_id: str, counts: dict[str, int],
                     goal=(gx, gy, float(rng.uniform(-math.pi, math.pi))),
                     geodesic_distance=float(values[gi, gj]), difficulty=name,
                     goal_radius=goal_radius, shortest_path=path,
-                    start_room=room_of(sx, sy) if room_of else None))
+                    start_room=room_of(sx, sy) if room_of else None,
+                    start_height=floor_height, goal_height=floor_height))
                 taken += 1
             need[name] -= k
             if need[name] <= 0:
@@ -455,7 +457,7 @@ def main(argv: list[str] | None = None) -> None:
         scene = Scene.load(scene_id)
         episodes += generate_episodes(scene.grid, scene_id, {k: per_level for k in args.levels},
                                       rng, goals_per_start=20, room_of=scene.room_of,
-                                      skip_unfillable=True)
+                                      skip_unfillable=True, floor_height=scene.floor_z)
     save_episodes(episodes, args.out, args.format)
     print(f"{len(episodes)} episodes over {len(scene_ids)} scenes in "
           f"{time.perf_counter() - t0:.0f} s -> {args.out}")

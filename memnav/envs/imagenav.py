@@ -171,7 +171,8 @@ class ImageNavEnv(gym.Env):
         counts = {b: n // len(bins) + (k < n % len(bins)) for k, b in enumerate(bins)}
         # a small house may not fill the far bins: those are skipped (with a warning) and
         # the episode count is topped up from the nearest bin
-        kwargs = dict(goal_radius=self.config.success_distance, room_of=scene.room_of)
+        kwargs = dict(goal_radius=self.config.success_distance, room_of=scene.room_of,
+                      floor_height=scene.floor_z)
         eps = generate_episodes(scene.grid, scene_id, counts, self._stream_rng,
                                 skip_unfillable=True, **kwargs)
         if len(eps) < n:
