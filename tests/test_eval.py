@@ -109,6 +109,16 @@ def test_harness_is_deterministic_and_orders_episodes(blind_env):
         assert r["trajectory"][0][:2] == r["start"][:2]
 
 
+def test_stopped_means_ended_by_stop_even_on_the_last_step():
+    env = ImageNavEnv(eval_config("test", num_scenes=1, episodes_per_scene=2, max_steps=5,
+                                  render_observations=False))
+    last = run_episodes(ForwardAgent(stop_after=4), env, 1)[0]  # STOP as the 5th step
+    walked = run_episodes(ForwardAgent(stop_after=99), env, 1)[0]  # the step limit ends it
+    env.close()
+    assert last["episode_length"] == walked["episode_length"] == 5
+    assert last["stopped"] and not walked["stopped"]
+
+
 def test_baselines_order(blind_env):
     oracle = aggregate(run_episodes(OracleAgent(), blind_env, 8, seed=0))
     rand = aggregate(run_episodes(RandomAgent(), blind_env, 8, seed=0))

@@ -287,7 +287,7 @@ def _updated_source(ep: Episode) -> dict[str, Any]:
         info["geodesic_distance"] = ep.geodesic_distance
     if "difficulty" in info:
         info["difficulty"] = ep.difficulty
-    elif ep.difficulty != difficulty_of(ep.geodesic_distance):
+    elif ep.difficulty not in _bins_of(ep.geodesic_distance):
         added["difficulty"] = ep.difficulty
     # Habitat's shortest_paths hold ShortestPathPoint objects and its start_room a name:
     # memnav's own path and room index stay under "memnav" when they differ from the file's
@@ -379,6 +379,10 @@ def _vec(v: Any, n: int, name: str) -> list[float]:
     if not isinstance(v, (list, tuple)) or len(v) != n or not all(_number(x) for x in v):
         raise ValueError(f"{name}: expected {n} finite numbers, got {v!r}")
     return list(v)
+
+
+def _bins_of(geodesic: float) -> list[str]:
+    return [name for name, (lo, hi) in DIFFICULTIES.items() if lo <= geodesic < hi][:1]
 
 
 def difficulty_of(geodesic: float) -> str:

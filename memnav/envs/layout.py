@@ -102,7 +102,7 @@ def _split(rng: np.random.Generator, rect: Rect, min_room: float) -> tuple[Rect,
     along_x = can_x and (not can_y or (w > d * 1.15) or (w >= d / 1.15 and rng.random() < 0.5))
     lo, hi = (x0, x1) if along_x else (y0, y1)
     cut = _snap(_between(rng, lo + min_room, hi - min_room))
-    cut = min(max(cut, lo + min_room), hi - min_room)
+    cut = min(max(cut, lo + min_room), max(lo + min_room, hi - min_room))
     if along_x:
         return (x0, y0, cut, y1), (cut, y0, x1, y1)
     return (x0, y0, x1, cut), (x0, cut, x1, y1)

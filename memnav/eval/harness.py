@@ -51,7 +51,7 @@ def run_episode(agent: Agent, env: ImageNavEnv, obs: dict, info: dict, trajector
     """Runs the episode ``env`` has just been reset to (``obs``, ``info``) to its end.
 
     Returns its ids, difficulty, success, spl, soft_spl, distance_to_goal, episode_length,
-    path_length, collisions, seconds, start/goal poses, the trajectory of poses
+    ``stopped`` (it ended by STOP, not the step limit), path_length, collisions, seconds, start/goal poses, the trajectory of poses
     (``trajectories``) and whatever the agent's ``episode_extras()`` adds (memory positions).
     ``on_step(env, obs, info, agent)`` is called at the start and after every step (videos).
     """
@@ -70,7 +70,7 @@ def run_episode(agent: Agent, env: ImageNavEnv, obs: dict, info: dict, trajector
             on_step(env, obs, info, agent)
     row = {k: info[k] for k in ("episode_id", "scene_id", "difficulty", "success", "spl",
                                 "soft_spl", "distance_to_goal", "path_length", "collisions")}
-    row.update(success=bool(row["success"]), episode_length=steps,
+    row.update(success=bool(row["success"]), episode_length=steps, stopped=bool(terminated),
                seconds=time.perf_counter() - t0, geodesic_distance=ep.geodesic_distance,
                start=list(ep.start), goal=list(ep.goal))
     if trajectories:

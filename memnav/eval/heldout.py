@@ -25,7 +25,7 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
                   seed: int = 0, split: str = "test") -> dict:
     """Runs the check; returns the summary fields: ``heldout_success`` (and ``_ci``,
     ``heldout_spl``), ``heldout_reached`` (share of episodes that came within the success
-    distance at some step), ``heldout_stopped`` (share ended by STOP before the step
+    distance at some step), ``heldout_stopped`` (share ended by STOP, not by the step
     limit), ``blind_success`` (and ``_ci``, ``blind_walker``),
     ``heldout_episodes``, ``heldout_above_blind`` and the per-bin table
     (``heldout_results``)."""
@@ -47,7 +47,7 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
         env.close()
     ends = np.cumsum([r["episode_length"] + 1 for r in results])
     reached = [min(d) <= cfg.success_distance for d in np.split(np.array(dist), ends[:-1])]
-    stopped = [r["episode_length"] < max_steps for r in results]
+    stopped = [r["stopped"] for r in results]
     wins = sum(bool(r["success"]) for r in results)
     policy = wilson(wins, len(results))
     blind = blind_references(cfg, n, seed=seed)[0]
