@@ -157,9 +157,10 @@ class ActorCritic(nn.Module):
         z = torch.zeros(c.lstm_layers, batch, c.hidden, device=device)
         return z, z.clone()
 
-    def _fuse(self, feats: torch.Tensor, goal_feats: torch.Tensor) -> list[torch.Tensor]:
-        """The goal's embedding and the view-by-view match ``(N, V*V*PAIR_FEATURES)``."""
-        a, g = (nn.functional.normalize(f, dim=-1) for f in (feats, goal_feats))
+    def _fuse(self, goal_feats: torch.Tensor, a: torch.Tensor, g: torch.Tensor
+              ) -> list[torch.Tensor]:
+        """The goal's embedding and the view-by-view match ``(N, V*V*PAIR_FEATURES)`` of the
+        unit view features ``a`` and goal features ``g``."""
         # unit vectors' products are ~1/D per entry: scaled by D, the FC sees O(1) inputs
         pairs = a.unsqueeze(2) * g.unsqueeze(1) * a.shape[-1]
         return [self.goal_fc(goal_feats.flatten(1)), self.pair_fc(pairs).flatten(1)]
@@ -210,11 +211,12 @@ class ActorCritic(nn.Module):
         w_in, w_goal = self.obs_fc(feats.flatten(1)), goal_feats.sum(1)
         parts = [w_in, self.prev_action(prev_action.flatten())]
         score = [] if not self.config.goal_score else [goal_score.reshape(t * b, 1).float()]
-        if self.config.view_similarity:
+        if self.config.view_similarity or self.config.goal_fusion:
             a, g = (nn.functional.normalize(f, dim=-1) for f in (feats, goal_feats))
+        if self.config.view_similarity:
             score.append(torch.einsum("nvd,nwd->nvw", a, g).flatten(1))
         if self.config.goal_fusion:
-            parts += self._fuse(feats, goal_feats)
+            parts += self._fuse(goal_feats, a, g)
         x = torch.cat(parts + score, -1).view(t, b, -1)
         h, c = state
         outs = []
