@@ -29,13 +29,19 @@ if __name__ == "__main__":
 '''
 
 
-def test_two_rank_ddp_keeps_parameters_identical(tmp_path):
-    script = tmp_path / "ddp_run.py"
-    script.write_text(SCRIPT)
-    proc = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True,
+def _run_two_ranks(tmp_path: Path, script: str, prefix: str) -> tuple[dict, dict]:
+    """Runs ``script`` (which launches a 2-rank DDP trainer) with ``tmp_path`` as its
+    argument; returns what each rank saved to ``tmp_path / f"{prefix}{rank}.pt"``."""
+    path = tmp_path / f"{prefix}run.py"
+    path.write_text(script)
+    proc = subprocess.run([sys.executable, str(path), str(tmp_path)], capture_output=True,
                           text=True, timeout=600, cwd=Path(__file__).parents[1])
     assert proc.returncode == 0, proc.stderr[-3000:]
-    r0, r1 = (torch.load(tmp_path / f"rank{k}.pt") for k in (0, 1))
+    return tuple(torch.load(tmp_path / f"{prefix}{k}.pt") for k in (0, 1))
+
+
+def test_two_rank_ddp_keeps_parameters_identical(tmp_path):
+    r0, r1 = _run_two_ranks(tmp_path, SCRIPT, "rank")
     assert torch.equal(r0["params"], r1["params"]), "DDP all-reduce keeps ranks in sync"
     assert r0["env_steps"] == r1["env_steps"] == 2 * 6 * 2  # same number of updates each
     assert not set(r0["scenes"]) & set(r1["scenes"]), "each rank has its own houses"
@@ -86,13 +92,7 @@ def test_two_rank_imitation_collects_per_rank_and_stays_in_sync(tmp_path):
     """Under DDP each rank collects its own houses into its own dataset, both take as many
     optimiser steps (a MIN all-reduce of their batch counts: without it the rank with more
     episodes would wait forever in an all-reduce), and their weights stay identical."""
-    script = tmp_path / "il_ddp_run.py"
-    script.write_text(IL_SCRIPT)
-    proc = subprocess.run([sys.executable, str(script), str(tmp_path)],
-                          capture_output=True, text=True, timeout=600,
-                          cwd=Path(__file__).parents[1])
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    r0, r1 = (torch.load(tmp_path / f"il_rank{k}.pt") for k in (0, 1))
+    r0, r1 = _run_two_ranks(tmp_path, IL_SCRIPT, "il_rank")
     assert torch.equal(r0["params"], r1["params"]), "DDP all-reduce keeps ranks in sync"
     assert r0["path"] != r1["path"], "each rank writes its own dataset"
     assert r0["scenes"] and r1["scenes"] and not set(r0["scenes"]) & set(r1["scenes"])
