@@ -33,12 +33,6 @@ class GridConfig:
     """Geometry between these heights (metres above the floor) blocks the agent."""
     floor_tolerance: float = 0.15
     """With floor support (scans): upward faces this close to the floor height are floor."""
-    min_area: float = 0.5
-    """An island smaller than this (m^2) is no navigable area: the agent could not move."""
-    open_fraction: float = 0.5
-    """With floor support: a scene whose enclosed floor (not reachable from the raster's
-    border) is less than this share of all its free floor is open (a stage, a scan with
-    openings): all of its floor is navigable, not just the enclosed part."""
     floor_gap: float = 0.1
     """With floor support: scan holes in the floor narrower than about twice this (at least
     two cells) are closed (unscanned specks under furniture); wider ones are holes."""
@@ -52,6 +46,13 @@ class GridConfig:
 
 
 _SEGMENTS = 24  # polygon sides for round primitives
+MIN_AREA = 0.5
+"""An island smaller than this (m^2) is no navigable area: the agent could not move. (Not
+in ``GridConfig``: its fields key the expert datasets and walk caches.)"""
+OPEN_FRACTION = 0.5
+"""With floor support: a scene whose enclosed floor (not reachable from the raster's border)
+is less than this share of all its free floor is open (a stage, a scan with openings): all of
+its floor is navigable, not just the enclosed part."""
 
 
 def _local_outline(model: mujoco.MjModel, g: int) -> np.ndarray | None:
@@ -112,7 +113,7 @@ class NavGrid:
             inside[np.unique(labels[outdoors])] = 0
             # walls with openings onto unscanned space, or no walls at all (a stage): if less
             # than half the floor is enclosed, the floor alone bounds the scene, as a navmesh
-            if inside.max(initial=0) < config.open_fraction * self.free.sum():
+            if inside.max(initial=0) < OPEN_FRACTION * self.free.sum():
                 outdoors[:] = False
                 self.open = True
         sizes = np.bincount(labels.ravel(), minlength=n + 1)
@@ -123,11 +124,11 @@ class NavGrid:
         inner[_border_labels(labels) if outdoors is None else np.unique(labels[outdoors])] = 0
         if enclosed_only or inner.any():
             sizes = inner
-        if sizes.max(initial=0) * self.res ** 2 < config.min_area:
+        if sizes.max(initial=0) * self.res ** 2 < MIN_AREA:
             raise ValueError("scene has no navigable area inside it at this height band and "
                              f"agent radius {config.agent_radius} m (largest free region "
                              f"{sizes.max(initial=0) * self.res ** 2:.2f} m^2, less than "
-                             f"GridConfig.min_area {config.min_area} m^2)")
+                             f"{MIN_AREA} m^2)")
         self.island = labels == int(sizes.argmax())
 
     # ------------------------------------------------------------------ construction
