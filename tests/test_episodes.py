@@ -264,3 +264,13 @@ def test_dataset_cli(tmp_path):
     eps = E.load_episodes(out)
     assert len({e.scene_id for e in eps}) == 2
     assert all(e.scene_id in E.SceneSplits().scene_ids("test") for e in eps)
+
+
+def test_episodes_cli_says_what_is_wrong_in_one_line(tmp_path, capsys):
+    out = tmp_path / "eps.json"
+    with pytest.raises(SystemExit) as e:
+        E.main(["--scenes", str(tmp_path / "gone.glb"), "--out", str(out)])
+    assert e.value.code == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "gone.glb" in lines[0]
+    assert "no such file" in lines[0] and not out.exists()

@@ -50,6 +50,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from memnav.atomic import write_bytes_atomic
+from memnav.cli_errors import one_line_errors
 from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.navgrid import NavGrid, steepest_neighbour
 from memnav.envs.scene import Scene
@@ -430,8 +431,10 @@ def load_episodes(path: str | Path) -> list[Episode]:
     return [episode_from_dict(d, f"{path}: episode {i}") for i, d in enumerate(data)]
 
 
+@one_line_errors
 def main(argv: list[str] | None = None) -> None:
-    """``python -m memnav.envs.episodes --split train --per-level 3000 --out FILE``."""
+    """``python -m memnav.envs.episodes --split train --per-level 3000 --out FILE``; a bad
+    input ends in one ``error:`` line (``memnav.cli_errors``)."""
     import argparse
     import time
 

@@ -14,9 +14,13 @@ import os
 import subprocess
 import sys
 
+from memnav.cli_errors import MemnavError
+
 log = logging.getLogger("memnav.render")
 
 BACKENDS = ("egl", "osmesa", "glfw")
+HEADLESS = ("egl", "osmesa")
+"""The backends that need no display (``glfw`` opens a window, so it needs one)."""
 INSTALL_HINT = (
     "no OpenGL backend works on this machine. On Debian/Ubuntu install Mesa's EGL "
     "(apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1) or OSMesa "
@@ -125,12 +129,41 @@ def _probe(backend: str, timeout: float = 60.0) -> str | None:
     return out.stdout.strip().splitlines()[-1] if out.stdout.strip() else "?"
 
 
-def select_backend() -> str:
-    """The backend this process renders with: ``MUJOCO_GL`` if set, else EGL, else OSMesa."""
+class NoBackendError(MemnavError, RuntimeError):
+    """No OpenGL backend works here (``INSTALL_HINT`` says what to install)."""
+
+
+def has_display() -> bool:
+    """Whether a window system is reachable: always on macOS and Windows, on Linux only
+    with ``DISPLAY`` (X11) or ``WAYLAND_DISPLAY`` set."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def requested_backend() -> str | None:
+    """``MUJOCO_GL`` if set (None if not), refused at once when it cannot work here
+    (unknown, or ``glfw`` without a display), naming the backends that render headless.
+    Cheap (no probing): commands check it before they write anything, so the failure does
+    not come later from deep inside a renderer."""
     chosen = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if not chosen:
+        return None
+    if chosen not in BACKENDS:
+        raise ValueError(f"MUJOCO_GL={chosen!r}: expected one of {BACKENDS}")
+    if chosen == "glfw" and not has_display():
+        use = " or ".join(f"MUJOCO_GL={b}" for b in HEADLESS)
+        raise ValueError(f"MUJOCO_GL=glfw needs a display and DISPLAY is not set (a "
+                         f"headless machine): use {use}, which render without one, or "
+                         f"unset MUJOCO_GL to pick one")
+    return chosen
+
+
+def select_backend() -> str:
+    """The backend this process renders with: ``MUJOCO_GL`` if set (and usable here:
+    ``requested_backend``), else EGL, else OSMesa."""
+    chosen = requested_backend()
     if chosen:
-        if chosen not in BACKENDS:
-            raise ValueError(f"MUJOCO_GL={chosen!r}: expected one of {BACKENDS}")
         return chosen
     for backend in ("egl", "osmesa"):
         name = _probe(backend)
@@ -139,4 +172,4 @@ def select_backend() -> str:
             os.environ["MUJOCO_GL"] = backend
             os.environ["PYOPENGL_PLATFORM"] = backend
             return backend
-    raise RuntimeError(INSTALL_HINT)
+    raise NoBackendError(INSTALL_HINT)

@@ -15,10 +15,14 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from memnav.envs import furniture as F
 from memnav.envs import materials
 
 FORMAT = "memnav.house/1"
 EPS = 1e-6
+
+FURNITURE_KINDS = (*sorted(F.KINDS), "mesh")
+"""What ``Furniture.kind`` may be: a primitive composition (``furniture.KINDS``) or a mesh."""
 
 ROOM_TYPES = ("living", "kitchen", "bedroom", "bathroom", "office", "dining", "corridor",
               "storage")
@@ -117,12 +121,13 @@ class HouseSpec:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-    def to_json(self, path: str | Path | None = None) -> str:
+    def to_json(self, path: str | Path | None = None, base: str | Path | None = None) -> str:
         """The JSON text; written to ``path`` if given, with mesh-furniture paths made
-        relative to the file's directory (so a folder of houses and meshes can move)."""
+        relative to the file's directory (so a folder of houses and meshes can move), or to
+        ``base``: the folder the file will be moved to (a staged write)."""
         d = self.to_dict()
         if path is not None:
-            base = Path(path).resolve().parent
+            base = Path(base if base is not None else Path(path).parent).resolve()
             for f in d["furniture"]:
                 if f.get("mesh"):
                     f["mesh"]["path"] = os.path.relpath(Path(f["mesh"]["path"]).resolve(), base)
@@ -267,8 +272,7 @@ def validate(spec: HouseSpec, source: str = "house") -> None:
         _validate_door(spec, d, f"{source}: doors[{i}]")
     for i, f in enumerate(spec.furniture):
         where = f"{source}: furniture[{i}]"
-        if not 0 <= f.room < len(spec.rooms):
-            raise ValueError(f"{where}.room: no room {f.room}")
+        _room_index(spec, f.room, f"{where}.room")
         _number(f.x, f"{where}.x")
         _number(f.y, f"{where}.y")
         _number(f.yaw, f"{where}.yaw")
@@ -276,6 +280,10 @@ def validate(spec: HouseSpec, source: str = "house") -> None:
             raise ValueError(f"{where}.size: expected [w, d, h], got {f.size!r}")
         for k, v in enumerate(f.size):
             _positive(v, f"{where}.size[{k}]")
+        if f.kind not in FURNITURE_KINDS:
+            raise ValueError(f"{where}.kind: unknown furniture kind {f.kind!r}; one of "
+                             f"{list(FURNITURE_KINDS)}")
+        _furniture_in_room(spec, f, where)
         if f.kind == "mesh":
             if not isinstance(f.mesh, dict) or not f.mesh.get("path"):
                 raise ValueError(f"{where}.mesh: a mesh piece needs mesh.path")
@@ -287,14 +295,72 @@ def validate(spec: HouseSpec, source: str = "house") -> None:
             _material(m, f"{where}.materials[{k}]")
     for i, light in enumerate(spec.lights):
         where = f"{source}: lights[{i}]"
-        if not 0 <= light.room < len(spec.rooms):
-            raise ValueError(f"{where}.room: no room {light.room}")
+        _room_index(spec, light.room, f"{where}.room")
         if len(light.pos) != 3 or len(light.diffuse) != 3 or len(light.attenuation) != 3:
             raise ValueError(f"{where}: pos, diffuse and attenuation need 3 numbers each")
+        _light_in_room(spec, light, where)
         for k, v in enumerate(light.diffuse):
             _number(v, f"{where}.diffuse[{k}]")
             if v < 0:
                 raise ValueError(f"{where}.diffuse[{k}]: must be >= 0, got {v!r}")
+
+
+def _room_index(spec: HouseSpec, idx: Any, where: str) -> None:
+    if isinstance(idx, bool) or not isinstance(idx, int) or not 0 <= idx < len(spec.rooms):
+        raise ValueError(f"{where}: no room {idx!r} (house has {len(spec.rooms)})")
+
+
+def _extent(lo: float, hi: float) -> str:
+    return f"[{lo:.2f}, {hi:.2f}]"
+
+
+def _outside(spec: HouseSpec, room: int, axis: str, lo: float, hi: float, slack: float
+             ) -> str | None:
+    """Why the interval [lo, hi] along ``axis`` ('x' or 'y') is not inside rooms[room] widened
+    by ``slack`` (None: it is): the footprint is named first, as the bigger mistake."""
+    k = 0 if axis == "x" else 1
+    size = spec.footprint[k]
+    if lo < -slack - EPS or hi > size + slack + EPS:
+        return f"outside the footprint [0, {size:g}] along {axis}"
+    r = spec.rooms[room]
+    r_lo, r_hi = (r.x0, r.x1) if axis == "x" else (r.y0, r.y1)
+    if lo < r_lo - slack - EPS or hi > r_hi + slack + EPS:
+        return f"outside its room, rooms[{room}] {_extent(r_lo, r_hi)} along {axis}"
+    return None
+
+
+def _furniture_in_room(spec: HouseSpec, f: Furniture, where: str) -> None:
+    """A piece stands in its own room: its centre inside the room's wall centre lines, its
+    (rotated) footprint at most into the walls' thickness, never beyond them (into the next
+    room, or floating outside the house)."""
+    c, s = abs(math.cos(f.yaw)), abs(math.sin(f.yaw))
+    half = (0.5 * (f.size[0] * c + f.size[1] * s), 0.5 * (f.size[0] * s + f.size[1] * c))
+    for k, axis in enumerate("xy"):
+        centre = f.x if axis == "x" else f.y
+        for lo, hi, slack, what in ((centre, centre, 0.0, "its centre"),
+                                    (centre - half[k], centre + half[k],
+                                     0.5 * spec.wall_thickness, "its footprint " +
+                                     _extent(centre - half[k], centre + half[k]))):
+            why = _outside(spec, f.room, axis, lo, hi, slack)
+            if why:
+                fix = ("move it inside the house" if "footprint" in why else
+                       f"move it into rooms[{f.room}], or set its room to the one it is in")
+                raise ValueError(f"{where}.{axis}: {f.kind} at {axis} = {centre:g}: {what} is "
+                                 f"{why}; {fix}")
+
+
+def _light_in_room(spec: HouseSpec, light: Light, where: str) -> None:
+    """A light hangs inside its room, above the floor and at most at the ceiling."""
+    for k, v in enumerate(light.pos):
+        _number(v, f"{where}.pos[{k}]")
+    for k, axis in enumerate("xy"):
+        why = _outside(spec, light.room, axis, light.pos[k], light.pos[k], 0.0)
+        if why:
+            raise ValueError(f"{where}.pos[{k}]: {axis} = {light.pos[k]:g} is {why}")
+    z = light.pos[2]
+    if not 0 < z <= spec.wall_height + EPS:
+        raise ValueError(f"{where}.pos[2]: z = {z:g} is outside the room's height "
+                         f"(0, wall_height {spec.wall_height:g}]")
 
 
 def _validate_door(spec: HouseSpec, d: Door, where: str) -> None:

@@ -7,6 +7,12 @@ any scene id (HouseSpec JSON, MJCF, mesh, manifest) or source (a directory,
 ``procedural:A-B``, ...: one sub-folder per scene); scenes without a HouseSpec get
 ``overhead.png`` (cut above door height, walls shaded from the grid), ``panoramas.png`` from
 random navigable points and ``map.png`` (the navigation grid).
+
+Nothing is written until the scene has built and rendered: the files go to a temporary
+folder beside ``--out``, moved there at the end (none left behind on failure). An existing
+``--out`` directory is written into: the preview's own files are replaced (those of another
+kind of preview removed, so the folder never mixes two scenes); other files stay. A bad
+input ends in one ``error:`` line (``MEMNAV_DEBUG=1`` or ``--debug``: the traceback).
 """
 
 from __future__ import annotations
@@ -20,6 +26,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from memnav.atomic import staged_directory
+from memnav.cli_errors import one_line_errors
+from memnav.envs import gl
 from memnav.envs import materials as M
 from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.builder import build_model
@@ -29,6 +38,8 @@ from memnav.envs.scene import Scene
 from memnav.envs.scene_ids import is_procedural, load_scene, procedural_scene_id
 from memnav.envs.topdown import draw_map
 
+PREVIEW_FILES = ("house.json", "overhead.png", "panoramas.png", "materials.png", "map.png")
+"""Every file a preview may write (one scene's preview replaces them as a set)."""
 CUT_HEIGHT = 2.0
 """Overhead views of scenes without a ceiling group are cut this high above the floor (m)."""
 
@@ -63,11 +74,11 @@ def label(img: np.ndarray, text: str) -> np.ndarray:
 
 def write_preview(spec: HouseSpec, out: Path, n_panoramas: int = 4, seed: int = 0,
                   camera: CameraConfig | None = None) -> dict[str, Path]:
-    """Renders the preview images of ``spec`` into ``out``; returns the paths written."""
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {"house": out / "house.json", "overhead": out / "overhead.png",
-             "panoramas": out / "panoramas.png", "materials": out / "materials.png"}
-    spec.to_json(paths["house"])
+    """Renders the preview images of ``spec`` into ``out`` (staged: written only once the
+    house has built and rendered); returns the paths written."""
+    out = Path(out)
+    names = {"house": "house.json", "overhead": "overhead.png", "panoramas": "panoramas.png",
+             "materials": "materials.png"}
     model = build_model(spec)
     with PanoramaRenderer(model, camera) as renderer:
         overhead = renderer.render_overhead(pixels_per_metre=48)
@@ -86,12 +97,22 @@ def write_preview(spec: HouseSpec, out: Path, n_panoramas: int = 4, seed: int = 
             cv2.putText(overhead, str(k), (u + 4, v + 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                         (255, 40, 40), 1, cv2.LINE_AA)
         gl_name = renderer.gl_renderer
-    cv2.imwrite(str(paths["overhead"]), overhead[..., ::-1])
-    if rows:
-        cv2.imwrite(str(paths["panoramas"]), np.concatenate(rows, axis=0)[..., ::-1])
-    cv2.imwrite(str(paths["materials"]), M.contact_sheet(spec.materials_used(), cols=8)[..., ::-1])
+    sheet = M.contact_sheet(spec.materials_used(), cols=8)
+    with staged_directory(out, PREVIEW_FILES) as tmp:
+        spec.to_json(tmp / names["house"], base=out)
+        _imwrite(tmp / names["overhead"], overhead)
+        if rows:
+            _imwrite(tmp / names["panoramas"], np.concatenate(rows, axis=0))
+        else:
+            del names["panoramas"]
+        _imwrite(tmp / names["materials"], sheet)
     logging.getLogger("memnav.preview").info("rendered with %s", gl_name)
-    return paths
+    return {key: out / name for key, name in names.items()}
+
+
+def _imwrite(path: Path, rgb: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), rgb[..., ::-1]):
+        raise OSError(f"{path}: OpenCV could not write the image")
 
 
 def shade_obstacles(img: np.ndarray, bounds, grid, alpha: float = 0.6) -> None:
@@ -111,10 +132,10 @@ def shade_obstacles(img: np.ndarray, bounds, grid, alpha: float = 0.6) -> None:
 
 def write_scene_preview(scene_id: str, out: Path, n_panoramas: int = 4, seed: int = 0,
                         camera: CameraConfig | None = None) -> dict[str, Path]:
-    """Preview of any scene id: overhead view, panoramas at random navigable points, map."""
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {"overhead": out / "overhead.png", "panoramas": out / "panoramas.png",
-             "map": out / "map.png"}
+    """Preview of any scene id: overhead view, panoramas at random navigable points, map
+    (staged, as ``write_preview``)."""
+    out = Path(out)
+    names = {"overhead": "overhead.png", "panoramas": "panoramas.png", "map": "map.png"}
     scene = Scene.load(scene_id)
     cells = np.argwhere(scene.grid.island)
     rng = np.random.default_rng(seed)
@@ -122,16 +143,20 @@ def write_scene_preview(scene_id: str, out: Path, n_panoramas: int = 4, seed: in
         # no HouseSpec, so no separate ceiling group: cut the view above door height
         overhead = renderer.render_overhead(pixels_per_metre=48, cut_z=scene.floor_z + CUT_HEIGHT)
         shade_obstacles(overhead, renderer.bounds(), scene.grid)
-        cv2.imwrite(str(paths["overhead"]), overhead[..., ::-1])
         rows = []
         for k in rng.choice(len(cells), size=min(n_panoramas, len(cells)), replace=False):
             x, y = scene.grid.to_world(*map(int, cells[k]))
             yaw = float(rng.uniform(-math.pi, math.pi))
             rows.append(label(np.concatenate(list(renderer.render(x, y, yaw)), axis=1),
                               f"x={x:.1f} y={y:.1f} yaw={math.degrees(yaw):.0f}"))
-    cv2.imwrite(str(paths["panoramas"]), np.concatenate(rows, axis=0)[..., ::-1])
-    cv2.imwrite(str(paths["map"]), draw_map(scene.grid)[..., ::-1])
-    return paths
+    with staged_directory(out, PREVIEW_FILES) as tmp:
+        _imwrite(tmp / names["overhead"], overhead)
+        if rows:
+            _imwrite(tmp / names["panoramas"], np.concatenate(rows, axis=0))
+        else:
+            del names["panoramas"]
+        _imwrite(tmp / names["map"], draw_map(scene.grid))
+    return {key: out / name for key, name in names.items()}
 
 
 def _is_house_json(path: Path) -> bool:
@@ -146,6 +171,7 @@ def _is_house_json(path: Path) -> bool:
     return not isinstance(d, dict) or d.get("format", "memnav.house/1") == "memnav.house/1"
 
 
+@one_line_errors
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     src = p.add_mutually_exclusive_group()
@@ -153,31 +179,52 @@ def main(argv: list[str] | None = None) -> None:
     src.add_argument("--scene", help="any scene id or source instead of a seed: a HouseSpec "
                      "JSON, an MJCF .xml, a mesh (.glb/.obj/...), a scene manifest, a "
                      "directory, procedural:A-B, split:NAME:N (several: one folder each)")
-    p.add_argument("--out", type=Path, default=Path("runs/preview"), help="output directory")
+    p.add_argument("--out", type=Path, default=Path("runs/preview"),
+                   help="output directory (an existing one is written into)")
     p.add_argument("--panoramas", type=int, default=4, help="number of panorama strips")
     p.add_argument("--size", type=int, default=128, help="pixels per view side")
     args = p.parse_args(argv)
+    if args.out.exists() and not args.out.is_dir():
+        raise ValueError(f"--out {args.out}: is a file; a preview is a folder of pictures, "
+                         "name a directory (an existing one is written into)")
+    if args.panoramas < 0:
+        raise ValueError(f"--panoramas: must be >= 0, got {args.panoramas}")
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
     camera = CameraConfig(height=args.size, width=args.size)
+    gl.select_backend()  # a MUJOCO_GL that cannot work fails here, before anything is built
     if args.scene is None:
-        _preview_one(procedural_scene_id(args.seed), args.out, args.panoramas, camera)
+        _report(*_preview_one(procedural_scene_id(args.seed), args.out, args.panoramas, camera))
         return
     ids = resolve_scenes(args.scene)
-    for scene_id in ids:  # a source of several scenes: one folder each
-        out = args.out if len(ids) == 1 else args.out / Path(scene_id).name.replace(".", "_")
-        _preview_one(scene_id, out, args.panoramas, camera)
+    if len(ids) == 1:
+        _report(*_preview_one(ids[0], args.out, args.panoramas, camera))
+        return
+    done = []
+    with staged_directory(args.out, PREVIEW_FILES) as tmp:  # several scenes: a folder each
+        for scene_id in ids:
+            name = Path(scene_id).name.replace(".", "_")
+            line, paths = _preview_one(scene_id, tmp / name, args.panoramas, camera)
+            done.append((line, {k: args.out / name / v.name for k, v in paths.items()}))
+    for line, paths in done:
+        _report(line, paths)
 
 
-def _preview_one(scene_id: str, out: Path, n_panoramas: int, camera: CameraConfig) -> None:
+def _preview_one(scene_id: str, out: Path, n_panoramas: int, camera: CameraConfig
+                 ) -> tuple[str, dict[str, Path]]:
+    """Previews one scene into ``out``; returns its summary line and the paths written."""
     t0 = time.perf_counter()
     if not is_procedural(scene_id) and not _is_house_json(Path(scene_id)):
         paths = write_scene_preview(scene_id, out, n_panoramas, camera=camera)
-        print(f"scene {scene_id} ({time.perf_counter() - t0:.1f} s)")
-    else:
-        spec = load_scene(scene_id)
-        paths = write_preview(spec, out, n_panoramas, camera=camera)
-        print(f"{scene_id}: house with {len(spec.rooms)} rooms, {len(spec.doors)} doors, "
-              f"{len(spec.furniture)} pieces of furniture ({time.perf_counter() - t0:.1f} s)")
+        return f"scene {scene_id} ({time.perf_counter() - t0:.1f} s)", paths
+    spec = load_scene(scene_id)
+    paths = write_preview(spec, out, n_panoramas, camera=camera)
+    return (f"{scene_id}: house with {len(spec.rooms)} rooms, {len(spec.doors)} doors, "
+            f"{len(spec.furniture)} pieces of furniture ({time.perf_counter() - t0:.1f} s)",
+            paths)
+
+
+def _report(line: str, paths: dict[str, Path]) -> None:
+    print(line)
     for name, path in paths.items():
         print(f"  {name:10s} {path}")
 

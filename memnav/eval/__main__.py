@@ -12,6 +12,9 @@
 * ``oracle``: the shortest-path follower on freshly sampled episodes of the first training
   houses; ``{"success", "spl", "soft_spl", "num_episodes", "episodes", "seconds"}`` to
   ``--json`` (``memnav.eval.oracle_run``).
+
+A bad input ends in one ``error:`` line and exit status 2 (``memnav.cli_errors``;
+``MEMNAV_DEBUG=1`` or ``--debug``: the traceback).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import sys
 from pathlib import Path
 
 from memnav.atomic import write_json_atomic
+from memnav.cli_errors import one_line_errors
 
 BASELINES = ("random", "forward", "oracle", "sptm")
 
@@ -205,6 +209,7 @@ def oracle(args) -> dict:
     return result
 
 
+@one_line_errors
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m memnav.eval", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)

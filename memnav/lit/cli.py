@@ -5,24 +5,32 @@ with ``ReachabilityData`` for stage 1, ``memnav.lit.imitation.ImitationModule`` 
 ``memnav.lit.ppo.PPOModule`` for stage 2, which build their own environments). ``fit`` with
 no arguments runs the main job (``pipeline``): stage 1 (``memnav/lit/default.yaml``), the
 imitation stage (``default_il.yaml``), PPO fine-tuning (``default_ppo.yaml``) and the
-held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them. Configs compose:
-``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
+held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them.
+Configs compose: ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
+
+A bad input — an unknown or mistyped option, a missing or wrong checkpoint, a value a
+module refuses — ends in one ``error:`` line naming the flag (``memnav.cli_errors``,
+``memnav.lit.config_checks``); ``MEMNAV_DEBUG=1`` or ``--debug`` shows the traceback.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import sys
+from argparse import ArgumentError
 from pathlib import Path
 
 import lightning as L
-import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI
 
 from memnav.atomic import write_json_atomic
-from memnav.lit.checkpoint_io import AtomicCheckpointIO
+from memnav.cli_errors import one_line, one_line_errors
 from memnav.lit.callbacks import LearningCurve, ReachabilityPictures, RunSummary, run_dir
+from memnav.lit.checkpoint_io import AtomicCheckpointIO
+from memnav.lit.config_checks import check_config
+from memnav.models.checkpoints import read_checkpoint
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
 MAIN_JOB_STAGE1 = ("--trainer.max_epochs", "2")
@@ -30,6 +38,47 @@ MAIN_JOB_STAGE1 = ("--trainer.max_epochs", "2")
 which leaves the 20-minute job room for imitation, fine-tuning and the held-out check."""
 DEFAULT_IL_CONFIG = Path(__file__).with_name("default_il.yaml")
 DEFAULT_PPO_CONFIG = Path(__file__).with_name("default_ppo.yaml")
+SUBCOMMANDS = ("fit", "validate", "test", "predict")
+PARSER_KWARGS = {"exit_on_error": False, **{c: {"exit_on_error": False} for c in SUBCOMMANDS}}
+"""jsonargparse raises its errors (``main`` words them as one line) instead of printing its
+usage and a nested dump."""
+UNION_DUMP = "Does not validate against any of the Union subtypes"
+_SKIP = re.compile(r"^(- )?(Does not validate against any of the Union subtypes|Subtypes: |"
+                   r"Errors:$|Expected a <class 'NoneType'>|Given value type: |Given value: |"
+                   r"Problem with given class_path )")
+_KEY = re.compile(r'^(- )?Parser key "([^"]+)":')
+
+
+def parse_error_line(message: str) -> str:
+    """jsonargparse's nested error (a Union's every alternative, the value given, ...) as
+    the messages that matter, each after the flag it concerns: ``--model.model: Option
+    'sizee' is not accepted``."""
+    stack: list[tuple[int, str]] = []
+    leaves: list[str] = []
+    for raw in message.splitlines():
+        text = raw.strip()
+        if not text:
+            continue
+        indent = len(raw) - len(raw.lstrip())
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        key = _KEY.match(text)
+        if key:
+            stack.append((indent, key.group(2)))
+            rest = text[key.end():].strip()
+            if rest and not _SKIP.match(rest):
+                leaves.append(f"--{'.'.join(k for _, k in stack)}: {rest}")
+            continue
+        flag = ".".join(k for _, k in stack)
+        given = text.removeprefix("Given value: ") if text.startswith("Given value: ") else ""
+        if given and leaves and len(given) <= 60 and not given.endswith(")"):
+            leaves[-1] += f", got {given!r}"  # a plain value, not a Namespace(...) dump
+            continue
+        if _SKIP.match(text):
+            continue
+        text = text.removeprefix("- ")
+        leaves.append(f"--{flag}: {text}" if flag else text)
+    return "; ".join(dict.fromkeys(leaves)) or one_line(message)
 
 
 class MemnavCLI(LightningCLI):
@@ -40,17 +89,26 @@ class MemnavCLI(LightningCLI):
         return trainer
 
     def _parse_ckpt_path(self) -> None:
-        """As Lightning's (a checkpoint's hyperparameters override the config), for modules
-        whose hyperparameters are their grouped options (``PPOModule``) as well as for those
-        Lightning recorded itself, except that the evaluation options (PPO's ``evaluation``
-        group) keep the values of the config and command line: they say how to test, not
-        what was trained."""
+        """Lightning's step after parsing: here, ``_merge_ckpt_hparams``, then the stage-2
+        inputs (checkpoints, view size, option groups) checked under their flags, before
+        anything runs (the seed's log line included) and before jsonargparse builds the
+        modules and buries their errors in a Union dump."""
+        self._merge_ckpt_hparams()
+        sub = self.config.get("subcommand")
+        check_config(self.config[sub] if sub else self.config)
+
+    def _merge_ckpt_hparams(self) -> None:
+        """As Lightning's ``_parse_ckpt_path`` (a checkpoint's hyperparameters override the
+        config), for modules whose hyperparameters are their grouped options (``PPOModule``)
+        as well as for those Lightning recorded itself, except that the evaluation options
+        (PPO's ``evaluation`` group) keep the values of the config and command line: they say
+        how to test, not what was trained."""
         sub = self.config.get("subcommand")
         ckpt_path = self.config[sub].get("ckpt_path") if sub else None
         if not (ckpt_path and Path(ckpt_path).is_file()):
             return
-        hparams = torch.load(ckpt_path, weights_only=True, map_location="cpu").get(
-            "hyper_parameters", {})
+        hparams = read_checkpoint(ckpt_path, "a checkpoint of a memnav run (last.ckpt)",
+                                  "--ckpt_path").get("hyper_parameters") or {}
         model = self.config[sub].get("model")
         class_path = hparams.get("_class_path") or (model or {}).get("class_path")
         init = {k: v for k, v in hparams.items() if k not in ("_class_path", "_instantiator")}
@@ -66,9 +124,9 @@ class MemnavCLI(LightningCLI):
         try:
             self.config = self.parser.parse_object(
                 {sub: {"model": {"class_path": class_path, "init_args": init}}}, self.config)
-        except SystemExit:
-            sys.stderr.write(f"Parsing of the hyperparameters of {ckpt_path} failed!\n")
-            raise
+        except ArgumentError as e:
+            raise ValueError(f"--ckpt_path {ckpt_path}: its hyperparameters do not parse as "
+                             f"this version's options: {parse_error_line(str(e))}") from e
 
     def add_arguments_to_parser(self, parser):
         # added as CLI callbacks, so a user's --trainer.callbacks cannot drop them; pictures
@@ -114,7 +172,10 @@ def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str
     return first, il, second
 
 
+@one_line_errors
 def main(args: list[str] | None = None) -> MemnavCLI:
+    """The CLI on ``args`` (default ``sys.argv[1:]``); a bad input exits with one ``error:``
+    line (``memnav.cli_errors``)."""
     argv = list(sys.argv[1:] if args is None else args)
     if argv == ["fit"]:  # no arguments at all: the embedded main job
         return pipeline()[2]
@@ -122,9 +183,17 @@ def main(args: list[str] | None = None) -> MemnavCLI:
         argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # stage 1's default + overrides
     sys.argv = sys.argv[:1]  # the arguments travel in ``args`` (possibly with the default)
     # no datamodule class: `data` is an optional subclass (PPO builds its own environments)
-    cli = MemnavCLI(L.LightningModule, None, subclass_mode_model=True, args=argv,
-                    trainer_defaults={"default_root_dir": "runs"},
-                    save_config_kwargs={"overwrite": True}, seed_everything_default=0)
+    try:
+        cli = MemnavCLI(L.LightningModule, None, subclass_mode_model=True, args=argv,
+                        trainer_defaults={"default_root_dir": "runs"},
+                        save_config_kwargs={"overwrite": True}, seed_everything_default=0,
+                        parser_kwargs=PARSER_KWARGS)
+    except ArgumentError as e:
+        raise ValueError(parse_error_line(str(e))) from e
+    except ValueError as e:
+        if UNION_DUMP not in str(e):
+            raise
+        raise ValueError(parse_error_line(str(e))) from e
     trainer: L.Trainer = cli.trainer
     if trainer.is_global_zero and cli.subcommand:
         d = run_dir(trainer)

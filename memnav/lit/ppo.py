@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import math
 import os
-import pickle
 import random
 import time
+import warnings
 from dataclasses import asdict
 
 import lightning as L
@@ -45,6 +45,7 @@ from memnav.lit.options import EvalConfig, PPOConfig, TaskConfig, WorkerConfig, 
 from memnav.lit.policy_eval import PolicyEvaluation
 from memnav.lit.rollout import Collector, RolloutBuffer, RolloutShape, new_stats
 from memnav.models.agent import AgentConfig, MemoryAgent
+from memnav.models.checkpoints import kind_of
 
 
 def _np_state_to_list() -> list:
@@ -64,16 +65,20 @@ def init_policy_weights(path: str, config: AgentConfig) -> dict[str, torch.Tenso
     expected = ("expected a stage-2 (PPO) or imitation checkpoint: a Lightning checkpoint whose "
                 "state_dict holds agent.* weights")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # e.g. the pickle-protocol warning of a foreign file
+            warnings.simplefilter("ignore")
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except OSError as e:
         raise ValueError(f"init_checkpoint {path}: {e.strerror or e}; {expected}") from e
-    except (EOFError, RuntimeError, ValueError, pickle.UnpicklingError) as e:
+    except Exception as e:  # noqa: BLE001 - whatever torch raises on a file it cannot parse
         # not torch's message: its advice to load with weights_only=False does not apply
         raise ValueError(f"init_checkpoint {path}: not a readable checkpoint "
                          f"({type(e).__name__}); {expected}") from None
     sd = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
     if not isinstance(sd, dict) or not any(k.startswith("agent.policy.") for k in sd):
-        raise ValueError(f"init_checkpoint {path}: no agent.policy.* weights; {expected}")
+        kind = kind_of(ckpt)
+        what = f"this is {kind}, " if kind else ""
+        raise ValueError(f"init_checkpoint {path}: {what}no agent.policy.* weights; {expected}")
     hp = ckpt.get("hyper_parameters")
     model = hp.get("model") if isinstance(hp, dict) else None
     if isinstance(model, dict):

@@ -24,6 +24,7 @@ from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.random_walk import WalkConfig, collect, load
 from memnav.envs.render import CameraConfig
 from memnav.envs.scene_ids import SceneSplits
+from memnav.models.encoder import check_view_size
 
 
 def sample_pairs(length: int, pairs: int, k: int, negative_gap: int,
@@ -110,6 +111,7 @@ class ReachabilityData(L.LightningDataModule):
                  val_source: list[str] | str | None = None,
                  test_source: list[str] | str | None = None):
         super().__init__()
+        check_view_size(size, "data.size")
         self.save_hyperparameters()
         self.camera = CameraConfig(views=views, height=size, width=size)
         self.walk = WalkConfig(steps, forward_step, turn_angle, seed)

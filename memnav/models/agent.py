@@ -13,7 +13,6 @@ change the long-term memory; the memories always include the current observation
 
 from __future__ import annotations
 
-import pickle
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import NamedTuple, Sequence
@@ -22,7 +21,9 @@ import torch
 from torch import nn
 
 from memnav.models.augment import PanoramaAugment
-from memnav.models.encoder import PanoramaEncoder
+from memnav.models.checkpoints import (IMITATION, STAGE1, STAGE2, kind_of, read_checkpoint,
+                                       require_kind)
+from memnav.models.encoder import PanoramaEncoder, check_view_size
 from memnav.models.goal_cache import GoalCache, GoalCaches
 from memnav.models.memory import MemoryConfig, NoveltyMemory
 from memnav.models.policy import ActorCritic, PolicyConfig
@@ -74,6 +75,7 @@ class AgentConfig:
     ``aux_coef`` from privileged labels (not in the paper; the actor never reads it)."""
 
     def __post_init__(self):
+        check_view_size(self.size, "model.size")
         if self.memory not in MEMORY_KINDS:
             raise ValueError(f"memory: expected one of {MEMORY_KINDS}, got {self.memory!r}")
         if self.memory != "none" and not self.reachability_checkpoint:
@@ -188,11 +190,13 @@ class MemoryAgent(nn.Module):
         """The agent of a stage-2 (``PPOModule``) checkpoint, in eval mode on ``map_location``,
         without Lightning. The stage-1 network and the policy's encoder are rebuilt from the
         checkpoint (the stage-1 files it was trained from are not read)."""
+        ckpt = read_checkpoint(path, STAGE2, map_location=map_location)
+        if kind_of(ckpt) == STAGE1:  # say what it is, not just which key is missing
+            require_kind(ckpt, path, (STAGE2, IMITATION))
         try:
-            ckpt = torch.load(path, map_location=map_location, weights_only=True)
             hp, sd = ckpt["hyper_parameters"], ckpt["state_dict"]
             model = hp["model"]
-        except (OSError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as e:
+        except (KeyError, TypeError) as e:
             raise ValueError(f"{path}: expected a stage-2 (PPO) checkpoint with grouped options "
                              f"(hyper_parameters.model; checkpoints written before the options "
                              f"were grouped, issue 14, are not read) ({e})") from e

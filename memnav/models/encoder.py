@@ -14,8 +14,22 @@ from typing import Literal
 import torch
 from torch import nn
 
+MIN_VIEW_SIZE = 8
+"""The smallest view side (pixels) memnav takes. Both encoders bring 8 px down to a single
+feature cell (``SmallCNN`` after three stride-2 layers, ``ResNet18`` after its stem, pool and
+first strided stage), so a smaller view leaves the remaining layers nothing to resolve; it
+is also the smallest size the tests run."""
+
 Norm = Literal["group", "batch"]
 Aggregation = Literal["sum", "cat+fc", "none"]
+
+
+def check_view_size(size: object, where: str) -> None:
+    """Refuses a view side the encoders cannot use; ``where`` names the option."""
+    if isinstance(size, bool) or not isinstance(size, int) or size < MIN_VIEW_SIZE:
+        raise ValueError(f"{where}: {size!r} pixels per view side is below what the encoders "
+                         f"take; use at least {MIN_VIEW_SIZE} (the CPU configs use 64, the "
+                         f"paper 128)")
 
 
 def norm_layer(kind: Norm, channels: int) -> nn.Module:

@@ -9,12 +9,12 @@ against every stored embedding with ``compare``.
 from __future__ import annotations
 
 import inspect
-import pickle
 from pathlib import Path
 
 import torch
 from torch import nn
 
+from memnav.models.checkpoints import STAGE1, read_checkpoint, require_kind
 from memnav.models.encoder import Norm, PanoramaEncoder
 
 
@@ -71,19 +71,23 @@ class ReachabilityNet(nn.Module):
         return torch.sigmoid(self.logits(q, memory))
 
 
-def load_reachability_net(path: str | Path) -> ReachabilityNet:
+def load_reachability_net(path: str | Path, label: str = "") -> ReachabilityNet:
     """The network of a stage-1 checkpoint (``ReachabilityModule``'s, written by Lightning),
     read without Lightning: its hyperparameters give the architecture, ``net.*`` the weights.
-    Errors name the file."""
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-        hp, sd = ckpt["hyper_parameters"], ckpt["state_dict"]
-    except (OSError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as e:
-        raise ValueError(f"{path}: expected a stage-1 (reachability) checkpoint ({e})") from e
+    Errors name the file (after ``label``, e.g. the option that gave it), what it is and
+    that a stage-1 checkpoint was expected."""
+    ckpt = read_checkpoint(path, STAGE1, label)
+    require_kind(ckpt, path, (STAGE1,), label)
+    hp, sd = ckpt.get("hyper_parameters"), ckpt["state_dict"]
+    if not isinstance(hp, dict):
+        raise ValueError(f"{label} {path}: no hyper_parameters (the architecture); expected "
+                         f"{STAGE1}".strip())
     names = inspect.signature(ReachabilityNet).parameters
     net = ReachabilityNet(**{k: hp[k] for k in names if k in hp})
     weights = {k.removeprefix("net."): v for k, v in sd.items() if k.startswith("net.")}
-    if not weights:
-        raise ValueError(f"{path}: no 'net.*' weights: not a stage-1 (reachability) checkpoint")
-    net.load_state_dict(weights)
+    try:
+        net.load_state_dict(weights)
+    except RuntimeError as e:  # missing, unexpected or misshapen keys
+        raise ValueError(f"{label} {path}: its net.* weights do not fit the architecture its "
+                         f"hyper_parameters give: {e}".strip()) from e
     return net.eval()

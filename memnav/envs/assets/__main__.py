@@ -2,13 +2,20 @@
 writes a scene's visual geometry as a textured GLB; ``info --scene ID`` loads any scene id
 and prints its size, floor height and navigable area; ``generate --seeds 0-71 --out DIR``
 writes procedural houses made with other options (``--mesh-furniture DIR``, ``--config
-house.json``) as HouseSpec files, a directory that is itself a scene source."""
+house.json``) as HouseSpec files, a directory that is itself a scene source.
+
+Outputs are written only once the scene (or every house) has built: a failure leaves
+nothing behind. ``export --out`` naming an existing directory writes ``<scene>.glb`` into
+it; ``generate --out`` an existing directory adds its files to it. A bad input ends in one
+``error:`` line (``MEMNAV_DEBUG=1`` or ``--debug``: the traceback)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
+from memnav.cli_errors import one_line_errors
 from memnav.envs import gl
 from memnav.envs.assets.export import export_glb
 from memnav.envs.assets.generate import house_config, parse_seeds, write_houses
@@ -17,6 +24,16 @@ from memnav.envs.scene import Scene
 from memnav.envs.scene_ids import load_model, procedural_scene_id
 
 
+def glb_path(out: str | Path, scene_id: str) -> Path:
+    """Where ``export`` writes: ``out``, or ``out/<scene>.glb`` when ``out`` is a directory."""
+    out = Path(out)
+    if not out.is_dir():
+        return out
+    name = Path(scene_id.replace(":", "_")).stem or "scene"
+    return out / f"{name}.glb"
+
+
+@one_line_errors
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m memnav.envs.assets", description=__doc__)
     sub = p.add_subparsers(dest="which", required=True)
@@ -24,7 +41,8 @@ def main(argv: list[str] | None = None) -> None:
     src = e.add_mutually_exclusive_group(required=True)
     src.add_argument("--seed", type=int, help="a procedural house")
     src.add_argument("--scene", help="any scene id (house JSON, MJCF, mesh, manifest)")
-    e.add_argument("--out", required=True, help="the .glb to write")
+    e.add_argument("--out", required=True,
+                   help="the .glb to write, or an existing directory to write <scene>.glb into")
     e.add_argument("--texture-size", type=int, default=256, help="pixels per texture side")
     i = sub.add_parser("info", help="load a scene and describe it")
     i.add_argument("--scene", required=True)
@@ -47,7 +65,8 @@ def main(argv: list[str] | None = None) -> None:
         else args.scene
     if args.which == "export":
         loaded = load_model(scene_id)
-        out = export_glb(loaded.model, make_data(loaded.model), args.out, args.texture_size)
+        out = export_glb(loaded.model, make_data(loaded.model), glb_path(args.out, scene_id),
+                         args.texture_size)
         print(f"{scene_id} -> {out} ({out.stat().st_size / 1e6:.1f} MB)")
         return
     scene = Scene.load(scene_id)

@@ -17,6 +17,7 @@ import numpy as np
 import trimesh
 from PIL import Image
 
+from memnav.atomic import write_bytes_atomic
 from memnav.envs.builder import CUBE
 
 Z_UP_TO_Y_UP = trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0])
@@ -150,11 +151,7 @@ def model_to_scene(model: mujoco.MjModel, data: mujoco.MjData, texture_size: int
 
 def export_glb(model: mujoco.MjModel, data: mujoco.MjData, path: Path,
                texture_size: int = 256) -> Path:
-    """Writes the model's visual geometry as a GLB (atomically)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Writes the model's visual geometry as a GLB, atomically: the file appears, complete,
+    only once the whole scene has been converted."""
     blob = model_to_scene(model, data, texture_size).export(file_type="glb")
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(blob)
-    tmp.replace(path)
-    return path
+    return write_bytes_atomic(path, blob)

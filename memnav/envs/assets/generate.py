@@ -14,6 +14,8 @@ import re
 from dataclasses import fields
 from pathlib import Path
 
+from memnav.atomic import staged_directory
+from memnav.envs.house import validate
 from memnav.envs.layout import HouseConfig, generate_house
 from memnav.envs.scene_ids import procedural_scene_id
 
@@ -55,12 +57,19 @@ def house_config(path: str | Path | None = None, **overrides) -> HouseConfig:
 
 def write_houses(seeds: list[int], out: str | Path, config: HouseConfig | None = None
                  ) -> list[Path]:
-    """Generates each seed's house with ``config`` into ``out/house_<seed>.json``."""
+    """Generates each seed's house with ``config`` into ``out/house_<seed>.json``; written
+    only once every house has generated and validated (staged beside ``out``, then moved
+    in: a failure leaves ``out`` as it was; an existing ``out`` keeps its other files)."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: is a file; generate writes a directory of "
+                         "house_<seed>.json files")
+    specs = []
     for seed in seeds:
-        path = out / f"{procedural_scene_id(seed)}.json"
-        generate_house(seed, config).to_json(path)
-        paths.append(path)
-    return paths
+        spec = generate_house(seed, config)
+        validate(spec, f"house {seed}")  # a house that will not load is not written
+        specs.append((f"{procedural_scene_id(seed)}.json", spec))
+    with staged_directory(out) as tmp:
+        for name, spec in specs:
+            spec.to_json(tmp / name, base=out)
+    return [out / name for name, _ in specs]

@@ -1,0 +1,91 @@
+"""Reading memnav's checkpoints with errors a user can act on.
+
+Three kinds of Lightning checkpoint feed each other: stage 1 (``ReachabilityModule``:
+``net.*`` weights), imitation (``ImitationModule``) and stage 2 (``PPOModule``), the last
+two with ``agent.*`` weights. Given the wrong file — garbage, truncated, another kind — the
+loaders say which path, what kind it is and what kind was expected, and which command makes
+one; never torch's advice to load with ``weights_only=False``, which would not help (and
+would run the file's pickled code).
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Any
+
+import torch
+
+STAGE1 = "a stage-1 (reachability) checkpoint"
+IMITATION = "an imitation checkpoint"
+STAGE2 = "a stage-2 (PPO) checkpoint"
+MAKES = {
+    STAGE1: "python -m memnav.lit fit --config configs/reachability_cpu.yaml",
+    IMITATION: "python -m memnav.lit fit --config configs/il/cpu.yaml "
+               "--model.model.reachability_checkpoint STAGE1.ckpt",
+    STAGE2: "python -m memnav.lit fit --config configs/ppo/cpu.yaml",
+}
+"""The command that makes each kind (its checkpoint paths are printed at the end)."""
+
+
+def how_to_make(kind: str) -> str:
+    return f"`{MAKES[kind]}` makes one" if kind in MAKES else ""
+
+
+def kind_of(ckpt: Any) -> str | None:
+    """Which of memnav's checkpoints ``ckpt`` (a loaded dict) is, or None."""
+    sd = ckpt.get("state_dict") if isinstance(ckpt, dict) else None
+    if not isinstance(sd, dict):
+        return None
+    hp = ckpt.get("hyper_parameters")
+    hp = hp if isinstance(hp, dict) else {}
+    if any(k.startswith("agent.") for k in sd):
+        return IMITATION if "imitation" in hp else STAGE2
+    if any(k.startswith("net.") for k in sd):
+        return STAGE1
+    return None
+
+
+def read_checkpoint(path: str | Path, expected: str, label: str = "",
+                    map_location: Any = "cpu") -> dict:
+    """``torch.load(path, weights_only=True)`` of a file that must be ``expected`` (one of
+    ``STAGE1``, ``IMITATION``, ``STAGE2``, or a phrase such as "a stage-2 (PPO) or imitation
+    checkpoint"). A missing, unreadable or foreign file is a ``ValueError`` starting with
+    ``label`` (e.g. the flag) and the path; the kind itself is the caller's to check
+    (``require_kind``)."""
+    where = f"{label} {path}".strip()
+    make = how_to_make(expected)
+    tail = f"; expected {expected}" + (f" ({make})" if make else "")
+    p = Path(path)
+    if not p.exists():
+        raise ValueError(f"{where}: no such file{tail}")
+    if p.is_dir():
+        raise ValueError(f"{where}: a directory, not a file{tail}")
+    try:
+        with warnings.catch_warnings():  # e.g. the pickle-protocol warning of a foreign file
+            warnings.simplefilter("ignore")
+            ckpt = torch.load(p, map_location=map_location, weights_only=True)
+    except OSError as e:
+        raise ValueError(f"{where}: cannot read it ({e.strerror or e}){tail}") from None
+    except Exception as e:  # noqa: BLE001 - whatever torch raises on a file it cannot parse
+        # not torch's message: its advice to load with weights_only=False does not apply
+        raise ValueError(f"{where}: not a readable checkpoint (garbage or truncated: "
+                         f"{type(e).__name__}){tail}") from None
+    if not isinstance(ckpt, dict) or not isinstance(ckpt.get("state_dict"), dict):
+        raise ValueError(f"{where}: a torch file but not a Lightning checkpoint (no "
+                         f"state_dict){tail}")
+    return ckpt
+
+
+def require_kind(ckpt: dict, path: str | Path, expected: tuple[str, ...], label: str = ""
+                 ) -> str:
+    """The kind of ``ckpt``, which must be one of ``expected``: else a ``ValueError`` naming
+    the path, what it is and what was wanted."""
+    kind = kind_of(ckpt)
+    if kind in expected:
+        return kind
+    where = f"{label} {path}".strip()
+    want = " or ".join(expected)
+    make = how_to_make(expected[0])
+    what = f"this is {kind}" if kind else "not one of memnav's checkpoints"
+    raise ValueError(f"{where}: {what}; expected {want}" + (f" ({make})" if make else ""))
