@@ -180,3 +180,17 @@ def test_a_mesh_too_small_to_stand_on_has_no_navigable_area(tmp_path, mesh, name
     with pytest.raises(ValueError, match=rf"scene \S*{name}: scene has no navigable area"):
         Scene.load(str(tmp_path / name))
 
+
+
+def test_preview_of_a_lone_triangle_is_one_line_and_writes_nothing(tmp_path, capsys):
+    from memnav.envs import preview
+
+    trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]).export(tmp_path / "tri.ply")
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as e:
+        preview.main(["--scene", str(tmp_path / "tri.ply"), "--out", str(out)])
+    assert e.value.code == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    assert "tri.ply" in lines[0] and "no navigable area" in lines[0]
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["tri.ply"]
