@@ -102,6 +102,30 @@ def test_an_enclosed_house_keeps_its_inside_only(tmp_path):
     g = Scene.load(str(tmp_path / "walled.ply")).grid
     assert g.is_navigable(0.0, 0.0) and not g.is_navigable(4.5, 0.0)
     assert not g.open and g.island.sum() * g.res ** 2 < 8 * 6
+    # a room on a 30 m lawn with a shed far off: the lawn in the raster outweighs the room,
+    # which stays what is navigable
+    lawn = trimesh.creation.box((30, 30, 0.1), transform=move((0, 0, -0.05)))
+    shed = trimesh.creation.box((1, 1, 1), transform=move((9, 0, 0.5)))
+    trimesh.util.concatenate([lawn, shed, *walls]).export(tmp_path / "yard.ply")
+    g = Scene.load(str(tmp_path / "yard.ply")).grid
+    assert not g.open and g.is_navigable(0.0, 0.0) and not g.is_navigable(6.0, 0.0)
+    assert g.island.sum() * g.res ** 2 < 8 * 6
+
+
+def test_an_upright_room_with_high_cabinets_keeps_its_conventional_axis(tmp_path, caplog):
+    """Top-heavy furniture (wall cabinets, a ceiling) is no reason to turn a y-up glTF."""
+    room = [trimesh.creation.box(e, transform=move(c)) for e, c in [
+        ((4, 3, 0.05), (0, 0, -0.025)), ((4, 3, 0.05), (0, 0, 2.625)),  # floor, ceiling
+        ((4, 0.05, 2.6), (0, 1.5, 1.3)), ((4, 0.05, 2.6), (0, -1.5, 1.3)),
+        ((0.05, 3, 2.6), (2, 0, 1.3)), ((0.05, 3, 2.6), (-2, 0, 1.3)),
+        ((3.0, 0.4, 0.8), (0, 1.25, 2.0)), ((0.3, 0.3, 0.6), (0, 0, 2.2)),  # cabinets, lamp
+        ((0.6, 0.6, 0.4), (1.0, -0.5, 0.2))]]  # a low table
+    trimesh.Scene([_as_file(trimesh.util.concatenate(room), "y")]).export(tmp_path / "r.glb")
+    with caplog.at_level(logging.WARNING):
+        scene = Scene.load(str(tmp_path / "r.glb"))
+    assert abs(scene.floor_z) < 1e-6 and not any("reading it" in r.getMessage()
+                                                 for r in caplog.records)
+    assert scene.grid.is_navigable(-1.0, 0.0) and not scene.grid.is_navigable(1.0, -0.5)
 
 
 def _config(path, **doc):
@@ -119,21 +143,39 @@ def test_habitat_stage_configs_are_scenes(tmp_path, caplog):
     assert not any("reading it" in m for m in msgs)
     assert sum("ignoring stage-config keys ['collision_asset', 'requires_lighting']" in m
                for m in msgs) == 1
-    # y-up at half size, scaled back by the config (up defaults to Habitat's [0, 1, 0])
+    # y-up at half size, scaled back by the config
     small = _as_file(_stage(), "y")
     small.apply_scale(0.5)
     (tmp_path / "assets").mkdir()
     trimesh.Scene([small]).export(tmp_path / "assets" / "half.glb")
     (tmp_path / "stages").mkdir()
     y = _config(tmp_path / "stages" / "half.stage_config.json", render_asset="../assets/half.glb",
-                up=[0, 1, 0], scale=2)
+                up=[0, 1, 0], front=[0, 0, -1], scale=2)
     _check_stage(Scene.load(y))
     y3 = _config(tmp_path / "stages" / "cm.stage_config.json", render_asset="../assets/half.glb",
-                 scale=[0.5, 0.5, 0.5], units_to_meters=4.0)
+                 up=[0, 1, 0], front=[0, 0, -1], scale=[0.5, 0.5, 0.5], units_to_meters=4.0)
     _check_stage(Scene.load(y3))
     # a directory of them is a source; the mesh a config names is listed through it only
     assert resolve_scenes(str(tmp_path)) == (z,)
     assert resolve_scenes(str(tmp_path / "stages")) == (y3, y)
+
+
+def test_stage_config_defaults_are_habitat_sims_by_asset_and_origin_moves_it(tmp_path):
+    """Without up/front, habitat-sim reads a .glb as z-up (front +y), other meshes y-up
+    (front -z); ``origin`` (Habitat's world frame) moves the stage."""
+    trimesh.Scene([_stage()]).export(tmp_path / "z.glb")
+    _check_stage(Scene.load(_config(tmp_path / "a.stage_config.json", render_asset="z.glb")))
+    _as_file(_stage(), "y").export(tmp_path / "y.ply")
+    _check_stage(Scene.load(_config(tmp_path / "b.stage_config.json", render_asset="y.ply")))
+    # Habitat's (x, y, z) = (1, 0, 2) is memnav's (1, -2, 0)
+    moved = Scene.load(_config(tmp_path / "c.stage_config.json", render_asset="z.glb",
+                               origin=[1.0, 0.0, 2.0])).grid
+    (tx, ty), (bx, by) = TABLE[1], BOX[1]
+    assert not moved.is_navigable(tx + 1, ty - 2) and not moved.is_navigable(bx + 1, by - 2)
+    assert moved.is_navigable(tx, ty) and moved.is_navigable(5.9, -7.0)
+    with pytest.raises(ValueError, match=r"up \[0, 0, 1\] and front \[0, 0, -1\] \(habitat-sim's "
+                                         r"default for a \.ply mesh\) must be perpendicular"):
+        Scene.load(_config(tmp_path / "d.stage_config.json", render_asset="y.ply", up=[0, 0, 1]))
 
 
 @pytest.mark.parametrize("doc, message", [
@@ -141,7 +183,8 @@ def test_habitat_stage_configs_are_scenes(tmp_path, caplog):
     ({"render_asset": "gone.glb"}, "render_asset 'gone.glb': no such file"),
     ({"render_asset": "s.glb", "up": [0, 0.7, 0.7]}, r"up: expected an axis-aligned vector"),
     ({"render_asset": "s.glb", "up": [0, 0, 1], "front": [0, 0, -1]},
-     r"front \[0, 0, -1\] must be perpendicular"),
+     r"up \[0, 0, 1\] and front \[0, 0, -1\] must be perpendicular"),
+    ({"render_asset": "s.glb", "origin": [0, 1]}, "origin: expected three numbers"),
     ({"render_asset": "s.glb", "scale": [1, 0, 1]}, "scale: expected a positive number or three"),
     ({"render_asset": "s.glb", "units_to_meters": -1}, "units_to_meters: expected a positive"),
 ])

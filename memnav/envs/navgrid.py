@@ -50,9 +50,15 @@ MIN_AREA = 0.5
 """An island smaller than this (m^2) is no navigable area: the agent could not move. (Not
 in ``GridConfig``: its fields key the expert datasets and walk caches.)"""
 OPEN_FRACTION = 0.5
-"""With floor support: a scene whose enclosed floor (not reachable from the raster's border)
-is less than this share of all its free floor is open (a stage, a scan with openings): all of
-its floor is navigable, not just the enclosed part."""
+ENCLOSED_AREA = 4.0
+"""With floor support, a scene is open (a stage, a scan whose walls open onto unscanned
+space), and all of its floor navigable rather than only its enclosed part, when its largest
+enclosed free region (out of reach of the raster's border) is both under ``ENCLOSED_AREA``
+m^2 and under ``OPEN_FRACTION`` of all its free floor: a room is enclosed whatever stands
+outside it, while the inside of a hollow box on a stage is not a house."""
+MAX_OPEN_SPAN = 200.0
+"""An open scene's raster spans its floor, but at most this many metres (a ground plane far
+larger than the scene is cut to the obstacles' bounds plus the rest of this span)."""
 
 
 def _local_outline(model: mujoco.MjModel, g: int) -> np.ndarray | None:
@@ -113,7 +119,9 @@ class NavGrid:
             inside[np.unique(labels[outdoors])] = 0
             # walls with openings onto unscanned space, or no walls at all (a stage): if less
             # than half the floor is enclosed, the floor alone bounds the scene, as a navmesh
-            if inside.max(initial=0) < OPEN_FRACTION * self.free.sum():
+            largest = inside.max(initial=0)
+            if largest * self.res ** 2 < ENCLOSED_AREA and largest < OPEN_FRACTION * \
+                    self.free.sum():
                 outdoors[:] = False
                 self.open = True
         sizes = np.bincount(labels.ravel(), minlength=n + 1)
@@ -169,7 +177,10 @@ class NavGrid:
                               enclosed_only)
         if grid.open and flat:
             wide = np.concatenate([pts, *flat])
-            if (wide.min(0) < pts.min(0)).any() or (wide.max(0) > pts.max(0)).any():
+            lo, hi = pts.min(0), pts.max(0)
+            room = np.maximum(0.0, (MAX_OPEN_SPAN - (hi - lo)) / 2)
+            wide = np.clip(wide, lo - room, hi + room)
+            if (wide.min(0) < lo).any() or (wide.max(0) > hi).any():
                 grid = cls._rasterise(hulls, segments, floors, wide, cfg, enclosed_only)
         return grid
 

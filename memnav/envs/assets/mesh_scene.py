@@ -50,6 +50,9 @@ class MeshSceneConfig:
     makes -z the front, Habitat's default). Needs an explicit ``up_axis``."""
     scale: float | tuple[float, float, float] = 1.0
     """Metres per file unit; three values scale the file's x, y, z axes apart."""
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Metres the scene is moved by (memnav's frame, after turning and scaling): a Habitat
+    stage config's ``origin``."""
     max_faces: int = 2_000_000
     """Above this many triangles in all, decimate (or refuse)."""
     decimate: bool = True
@@ -65,7 +68,8 @@ class MeshSceneConfig:
     """A plausible floor: at least this fraction of the surface area faces up."""
     check_up_axis: bool = True
     """Also refuse scenes taller than their narrower horizontal side (a y-up scan read as
-    z-up stands on a wall); turn off for towers and stairwells."""
+    z-up stands on a wall) or with more than 1 % of their surface over 0.3 m below the floor
+    (a stage read upside down); turn off for towers, stairwells and split levels."""
 
     def __post_init__(self):
         if self.up_axis != "auto":
@@ -79,6 +83,12 @@ class MeshSceneConfig:
                 raise ValueError("MeshSceneConfig.scale: expected a positive number or three, "
                                  f"got {self.scale!r}")
             object.__setattr__(self, "scale", tuple(float(v) for v in scale))
+        off = self.offset
+        if not (isinstance(off, (list, tuple)) and len(off) == 3 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in off)):
+            raise ValueError(f"MeshSceneConfig.offset: expected three numbers, got {off!r}")
+        object.__setattr__(self, "offset", tuple(float(v) for v in off))
         for name in ("max_faces", "texture_size", "max_colours") + (() if scale else ("scale",)):
             v = getattr(self, name)
             if not _positive(v):
@@ -222,7 +232,8 @@ def _parts(path: Path, cfg: MeshSceneConfig) -> list[_Part]:
         scene = trimesh.load(str(path), force="scene")
     except Exception as e:  # trimesh raises many types for broken files
         raise ValueError(f"{path}: cannot read as a mesh scene ({type(e).__name__}: {e})") from e
-    T = up_rotation(_read_up(path, cfg), cfg.front_axis) @ np.diag([*cfg.scale3, 1.0])
+    T = trimesh.transformations.translation_matrix(cfg.offset) @ up_rotation(
+        _read_up(path, cfg), cfg.front_axis) @ np.diag([*cfg.scale3, 1.0])
     pieces: dict[str, list[trimesh.Trimesh]] = {}
     looks: dict[str, tuple] = {}  # first node's image and colour per material
     for node in scene.graph.nodes_geometry:
@@ -308,9 +319,22 @@ def _carry_uv(full: trimesh.Trimesh, small: trimesh.Trimesh) -> trimesh.Trimesh:
 
 
 def _plausible(mesh: trimesh.Trimesh, cfg: MeshSceneConfig) -> bool:
+    """A floor facing up, not standing on a wall (too tall), and not hanging: things below
+    the floor mean the 'floor' is a slab's underside or a roof (read upside down)."""
+    if _floor_fraction(mesh) < cfg.min_floor_fraction:
+        return False
     ext = mesh.extents
-    tall = cfg.check_up_axis and ext[2] > min(ext[0], ext[1])
-    return _floor_fraction(mesh) >= cfg.min_floor_fraction and not tall
+    return not (cfg.check_up_axis and (ext[2] > min(ext[0], ext[1]) or _below_floor(mesh) >= 0.01))
+
+
+def _below_floor(mesh: trimesh.Trimesh) -> float:
+    """Share of the area more than 0.3 m below the floor (``floor_height``): ~0 for an
+    upright scene (the floor is its lowest large upward surface), and the furniture's share
+    for a stage read upside down (a slab's underside faces up too, above it all)."""
+    if not _facing_up(mesh).any():
+        return 0.0
+    low = mesh.triangles_center[:, 2] < floor_height(mesh) - 0.3
+    return float(mesh.area_faces[low].sum() / max(mesh.area, 1e-12))
 
 
 def _read_up(path: Path, cfg: MeshSceneConfig) -> str:
@@ -345,38 +369,31 @@ def _bottom_heavy(mesh: trimesh.Trimesh) -> float:
 def _orient(parts: list[_Part], path: Path, cfg: MeshSceneConfig) -> float:
     """Checks the floor and returns its height.
 
-    With ``up_axis='auto'`` the file is read by its format's convention unless another axis
-    fits better, with a warning naming the axis taken: when the convention gives no
-    plausible floor (Gibson and Matterport .glb scans are z-up, unlike glTF's y), or when
-    it gives a floor with nothing standing on it and another axis gives one that has
-    (a z-up stage with a table on a slab, read y-up by convention, is upside down: its
-    slab's underside faces up too). With an explicit axis an implausible floor is an error
-    naming the axis that looks right."""
+    With ``up_axis='auto'`` a file whose format convention gives no plausible floor
+    (``_plausible``: Gibson and Matterport .glb scans are z-up, unlike glTF's y; a stage
+    read upside down has its furniture hanging below its slab's underside) is turned to the
+    axis that gives one, with a warning naming it and how to override it. With an explicit
+    axis that is an error naming the axis that looks right."""
     whole = trimesh.util.concatenate([p.mesh for p in parts])
     up = _read_up(path, cfg)
-    here = _plausible(whole, cfg)
-    if here and (cfg.up_axis != "auto" or _bottom_heavy(whole) > 0.05):
+    if _plausible(whole, cfg):
         return floor_height(whole)
-    back = np.linalg.inv(up_rotation(up, cfg.front_axis))  # the file's own frame (scaled)
+    move = trimesh.transformations.translation_matrix(cfg.offset)
+    back = np.linalg.inv(move @ up_rotation(up, cfg.front_axis))  # the file's frame (scaled)
     options = []
     for a in UP_AXES:
-        turn = up_rotation(a) @ back
+        turn = move @ up_rotation(a) @ back
         trial = whole.copy().apply_transform(turn)
         if a != up and _plausible(trial, cfg):
             # bottom-heavy first, then a positive axis (an empty room's tie), then the floor
-            heavy = _bottom_heavy(trial) > 0.05
-            rank = (not heavy, a.startswith("-"), -_floor_score(trial))
-            options.append((rank, a, turn, heavy))
+            rank = (_bottom_heavy(trial) <= 0.05, a.startswith("-"), -_floor_score(trial))
+            options.append((rank, a, turn))
     options.sort(key=lambda o: o[0])
-    if here and not (options and options[0][3]):
-        return floor_height(whole)  # nothing stands on any floor: keep the convention
     if cfg.up_axis == "auto" and options:
-        _, a, turn, _ = options[0]
-        why = (f"no plausible floor read {up!r}-up (its format's convention)" if not here
-               else f"read {up!r}-up (its format's convention) nothing stands on its floor")
-        log.warning("%s: %s; reading it %r-up instead, where things stand on the floor (to "
-                    "override, set up_axis in a memnav.scene/1 manifest or 'up' in a "
-                    ".stage_config.json)", path, why, a)
+        _, a, turn = options[0]
+        log.warning("%s: no plausible floor read %r-up (its format's convention); reading it "
+                    "%r-up instead (to override, set up_axis in a memnav.scene/1 manifest or "
+                    "'up' in a .stage_config.json)", path, up, a)
         for p in parts:
             p.mesh.apply_transform(turn)
         return floor_height(trimesh.util.concatenate([p.mesh for p in parts]))
@@ -386,7 +403,7 @@ def _orient(parts: list[_Part], path: Path, cfg: MeshSceneConfig) -> float:
     raise ValueError(f"{path}: no plausible floor with up_axis={cfg.up_axis!r} "
                      f"({100 * _floor_fraction(whole):.1f} % of the surface faces up, "
                      f"{ext[2]:.1f} m tall on a {ext[0]:.1f} x {ext[1]:.1f} m footprint); {hint} "
-                     "(or check_up_axis=False for tall scenes)")
+                     "(or check_up_axis=False for tall or split-level scenes)")
 
 
 def add_parts(mj: mujoco.MjSpec, parts, prefix: str, body, group: int = 0) -> None:

@@ -7,11 +7,14 @@ habitat-sim describes a scene's static geometry ("stage") by a JSON file beside 
 
 memnav reads what places the geometry: ``render_asset`` (a mesh, relative to the config),
 ``up`` and ``front`` (the file's axes that become Habitat's up +y and front -z, i.e.
-memnav's +z and +y: ``MeshSceneConfig.up_axis`` / ``front_axis``; axis-aligned only), and
-``scale`` (a number or three) times ``units_to_meters``. Habitat's defaults apply to what
-the file leaves out: up ``[0, 1, 0]``, front ``[0, 0, -1]``, scale 1. Other keys (collision
-and semantic assets, lighting, friction, margins, ...) are ignored with one warning listing
-them.
+memnav's +z and +y: ``MeshSceneConfig.up_axis`` / ``front_axis``; axis-aligned only),
+``scale`` (a number or three) times ``units_to_meters``, and ``origin`` (where Habitat puts
+the stage's own origin, in its world frame: ``MeshSceneConfig.offset``). habitat-sim's
+defaults apply to what the file leaves out (``StageAttributesManager``'s by render-asset
+name): a ``.glb`` is taken as a Matterport-style z-up mesh, up ``[0, 0, 1]`` and front
+``[0, 1, 0]``; any other mesh up ``[0, 1, 0]`` and front ``[0, 0, -1]``; scale 1, origin 0.
+Other keys (collision and semantic assets, lighting, friction, margins, ...) are ignored
+with one warning listing them.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from memnav.envs.assets.mesh_scene import MeshSceneConfig
 
 log = logging.getLogger(__name__)
 
-READ = ("render_asset", "up", "front", "scale", "units_to_meters")
+READ = ("render_asset", "up", "front", "scale", "units_to_meters", "origin")
 _MESHES = (".glb", ".gltf", ".obj", ".ply", ".stl")
 
 
@@ -70,11 +73,16 @@ def read_stage_config(path: str | Path) -> tuple[Path, MeshSceneConfig]:
     if ignored:
         log.warning("%s: ignoring stage-config keys %s (memnav reads %s)", path, ignored,
                     ", ".join(READ))
-    up = _axis(doc.get("up", [0, 1, 0]), path, "up")
-    front = _axis(doc.get("front", [0, 0, -1]), path, "front")
+    glb = target.suffix.lower() == ".glb"
+    defaults = {"up": [0, 0, 1] if glb else [0, 1, 0], "front": [0, 1, 0] if glb else [0, 0, -1]}
+    given = {k: doc[k] for k in ("up", "front") if k in doc}
+    up, front = (_axis(given.get(k, defaults[k]), path, k) for k in ("up", "front"))
     if up[-1] == front[-1]:
-        raise ValueError(f"{path}: front {doc.get('front', [0, 0, -1])!r} must be "
-                         f"perpendicular to up {doc.get('up', [0, 1, 0])!r}")
+        parts = [f"{k} {given[k]!r}" if k in given else
+                 f"{k} {defaults[k]!r} (habitat-sim's default for a {target.suffix} mesh)"
+                 for k in ("up", "front")]
+        raise ValueError(f"{path}: {' and '.join(parts)} must be perpendicular; give both "
+                         "'up' and 'front'")
     scale = doc.get("scale", 1.0)
     scale = [scale] * 3 if _positive(scale) else scale
     if not (isinstance(scale, list) and len(scale) == 3 and all(_positive(v) for v in scale)):
@@ -83,5 +91,12 @@ def read_stage_config(path: str | Path) -> tuple[Path, MeshSceneConfig]:
     units = doc.get("units_to_meters", 1.0)
     if not _positive(units):
         raise ValueError(f"{path}: units_to_meters: expected a positive number, got {units!r}")
+    origin = doc.get("origin", [0, 0, 0])
+    if not (isinstance(origin, list) and len(origin) == 3 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in origin)):
+        raise ValueError(f"{path}: origin: expected three numbers, got {origin!r}")
+    x, y, z = (float(v) for v in origin)  # Habitat's world (y up) -> memnav's (z up)
     return target, MeshSceneConfig(up_axis=up, front_axis=front,
-                                   scale=tuple(float(v) * units for v in scale))
+                                   scale=tuple(float(v) * units for v in scale),
+                                   offset=(x, -z, y))
