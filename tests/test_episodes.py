@@ -1,6 +1,9 @@
 import gzip
 import json
 import math
+import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -123,7 +126,8 @@ def _dataset_item(k: int) -> dict:
 def test_dataset_files_round_trip_losslessly(tmp_path, fmt, name):
     items = [_dataset_item(k) for k in range(3)]
     src = tmp_path / ("src_" + name)
-    raw = json.dumps(items if fmt == "imagenav" else {"episodes": items}).encode()
+    raw = json.dumps(items if fmt == "imagenav" else {
+        "config": {"version": 1}, "episodes": items, "scene_dataset": "gibson"}).encode()
     src.write_bytes(gzip.compress(raw) if name.endswith(".gz") else raw)
     eps = E.load_episodes(src)
     assert [e.episode_id for e in eps] == [0, 1, 2]  # the JSON type is kept
@@ -150,6 +154,12 @@ def test_what_changed_is_written_and_what_memnav_adds_is_kept_apart(tmp_path):
     assert {k for k in d if k not in src} == {"memnav"}
     (back,) = E.load_episodes(tmp_path / "out.json")
     assert back.goal[2] == pytest.approx(0.3) and back.shortest_path == ep.shortest_path
+    # what the user removes goes: an unknown key, memnav's path
+    del back.extra["scene_dataset"]
+    back.shortest_path = None
+    (d,) = json.loads(E.save_episodes([back], tmp_path / "out2.json").read_text())
+    assert "scene_dataset" not in d and "shortest_path" not in d["memnav"]
+    assert d["object_category"] is None and d["memnav"]["goal_rotation"]
 
 
 def _write(path, items):
@@ -165,8 +175,13 @@ def test_goal_heading_follows_habitats_rule():
     first = {7: 0.07630828937395717, 2: 0.43599490214200376, 5: 0.22199317108973948}
     for eid, seed in ((7, 7), (2, 2), (-2, 2), (-1, 2), (5, 5), (2 ** 61 - 1 + 5, 5)):
         assert E.goal_heading_angle(eid) == pytest.approx(2 * math.pi * first[seed], abs=1e-12)
-    # string ids (Habitat salts their hash per process): a stable crc32 seed instead
-    assert E.goal_heading_angle("ep-1") == E.goal_heading_angle("ep-1")
+    # string ids (Habitat salts their hash per process): the same heading in processes with
+    # different hash seeds
+    code = "from memnav.envs.episodes import goal_heading_angle as h; print(repr(h('ep-1')))"
+    runs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           env={**os.environ, "PYTHONHASHSEED": seed}, check=True).stdout
+            for seed in ("1", "2")}
+    assert runs == {repr(E.goal_heading_angle("ep-1")) + "\n"}
     assert E.goal_heading_angle("ep-1") != E.goal_heading_angle("ep-2")
     # the quaternion [0, sin(a/2), 0, cos(a/2)] about Habitat's up axis is yaw a + pi/2
     a = E.goal_heading_angle(7)

@@ -5,7 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from memnav.cli_errors import one_line_errors
 
+
+@one_line_errors
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m memnav.bench")
     sub = p.add_subparsers(dest="which", required=True)

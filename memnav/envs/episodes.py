@@ -264,8 +264,9 @@ def _same_position(v: Any, x: float, y: float, h: float) -> bool:
 
 def _updated_source(ep: Episode) -> dict[str, Any]:
     out = copy.deepcopy(ep.source)
-    added = {}  # what memnav knows and the source lacked
-    out.pop("memnav", None)
+    # what memnav knows and the source lacked; keys of a source's own "memnav" object that
+    # memnav does not write are kept
+    added = {k: v for k, v in (out.pop("memnav", None) or {}).items() if k not in _OURS}
     out["episode_id"] = ep.episode_id
     if str(out.get("scene_id")) != ep.scene_id:
         out["scene_id"] = ep.scene_id
@@ -292,10 +293,15 @@ def _updated_source(ep: Episode) -> dict[str, Any]:
         added["difficulty"] = ep.difficulty
     # Habitat's shortest_paths hold ShortestPathPoint objects and its start_room a name:
     # memnav's own path and room index stay under "memnav" when they differ from the file's
-    if ep.shortest_path is not None and ep.shortest_path != _read_path(out.get("shortest_paths")):
+    theirs = _read_path(out.get("shortest_paths"))
+    if ep.shortest_path is not None and ep.shortest_path != theirs:
         added["shortest_path"] = _path_dicts(ep.shortest_path)[0]
+    elif ep.shortest_path is None and theirs is not None:
+        out["shortest_paths"] = None  # dropped by the user
     if ep.start_room is not None and ep.start_room != out.get("start_room"):
         added["start_room"] = ep.start_room
+    for k in [k for k in out if k not in _KNOWN and k not in ep.extra]:
+        del out[k]  # an unknown key the user removed from ``extra``
     out.update(ep.extra)
     if added:
         out["memnav"] = added
@@ -304,6 +310,8 @@ def _updated_source(ep: Episode) -> dict[str, Any]:
 
 _KNOWN = {"episode_id", "scene_id", "start_position", "start_rotation", "info", "goals",
           "shortest_paths", "start_room", "memnav"}
+_OURS = {"goal_rotation", "difficulty", "shortest_path", "start_room"}
+"""The keys memnav writes in an episode's "memnav" object."""
 
 
 def _read_path(paths: Any) -> list[tuple[float, float]] | None:
@@ -393,20 +401,31 @@ def difficulty_of(geodesic: float) -> str:
     raise ValueError(f"geodesic distance {geodesic!r} is outside every difficulty bin")
 
 
+class EpisodeList(list):
+    """The episodes of a file, and the other keys of its Habitat wrapper
+    (``{"episodes": [...], ...}``; None for a plain list), which ``save_episodes`` writes
+    back (filter it in place, ``eps[:] = [...]``, to keep them)."""
+
+    wrapper: dict[str, Any] | None = None
+
+
 def save_episodes(episodes: Iterable[Episode], path: str | Path, format: str = "imagenav"
                   ) -> Path:
     """Writes episodes atomically; ``format`` 'imagenav' (a JSON list) or 'habitat'
-    (``{"episodes": [...]}``); gzip when ``path`` ends in ``.gz``."""
+    (``{"episodes": [...]}``, with the other keys of the wrapper an ``EpisodeList`` was
+    read from); gzip when ``path`` ends in ``.gz``."""
     if format not in FORMATS:
         raise ValueError(f"format: expected one of {FORMATS}, got {format!r}")
     path = Path(path)
     items = [episode_to_dict(e) for e in episodes]
-    payload = items if format == "imagenav" else {"episodes": items}
+    wrapper = getattr(episodes, "wrapper", None) or {"episodes": None}
+    payload = items if format == "imagenav" else {
+        k: items if k == "episodes" else copy.deepcopy(v) for k, v in wrapper.items()}
     data = json.dumps(payload).encode()
     return write_bytes_atomic(path, gzip.compress(data) if path.suffix == ".gz" else data)
 
 
-def load_episodes(path: str | Path) -> list[Episode]:
+def load_episodes(path: str | Path) -> EpisodeList:
     """Reads either format (plain or gzipped); errors name the file and the episode."""
     path = Path(path)
     try:
@@ -420,15 +439,19 @@ def load_episodes(path: str | Path) -> list[Episode]:
         raise ValueError(f"{path}: truncated or corrupt gzip data ({e})") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{path}: not valid JSON ({e})") from None
+    wrapper = None
     if isinstance(data, dict):
         if "episodes" not in data:
             raise ValueError(f"{path}: expected a list of episodes or {{\"episodes\": [...]}}")
+        wrapper = {k: (None if k == "episodes" else v) for k, v in data.items()}
         data = data["episodes"]
     if not isinstance(data, list):
         raise ValueError(f"{path}: expected a list of episodes, got {type(data).__name__}")
     if not data:
         raise ValueError(f"{path}: no episodes in this file")
-    return [episode_from_dict(d, f"{path}: episode {i}") for i, d in enumerate(data)]
+    out = EpisodeList(episode_from_dict(d, f"{path}: episode {i}") for i, d in enumerate(data))
+    out.wrapper = wrapper
+    return out
 
 
 @one_line_errors

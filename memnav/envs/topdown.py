@@ -14,6 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from memnav.cli_errors import one_line_errors
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.navgrid import NavGrid
 from memnav.envs.oracle import follower_for
@@ -91,6 +92,7 @@ def draw_map(grid: NavGrid, trajectory=None, start=None, goal=None,
     return m.image
 
 
+@one_line_errors
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--seed", type=int, default=3, help="procedural house seed")

@@ -51,8 +51,8 @@ def run_episode(agent: Agent, env: ImageNavEnv, obs: dict, info: dict, trajector
     """Runs the episode ``env`` has just been reset to (``obs``, ``info``) to its end.
 
     Returns its ids, difficulty, success, spl, soft_spl, distance_to_goal, episode_length,
-    ``stopped`` (it ended by STOP, not the step limit), path_length, collisions, seconds, start/goal poses, the trajectory of poses
-    (``trajectories``) and whatever the agent's ``episode_extras()`` adds (memory positions).
+    ``stopped`` (it ended by STOP, not the step limit), path_length, collisions, seconds,
+    start/goal poses, the trajectory of poses (``trajectories``) and whatever the agent's ``episode_extras()`` adds (memory positions).
     ``on_step(env, obs, info, agent)`` is called at the start and after every step (videos).
     """
     ep = env.episode

@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, IterableDataset
 
+from memnav.envs.assets.fingerprint import scene_fingerprint
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.motion import Action
 from memnav.envs.render import CameraConfig
@@ -198,15 +199,20 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         return self.task.env_config(CameraConfig(views=c.views, height=c.size, width=c.size))
 
     def data_settings(self) -> dict:
-        """What decides the collected episodes (the dataset directory is named by it)."""
+        """What decides the collected episodes (the dataset directory is named by it),
+        scene files' content included (an edited or re-read scan is collected again)."""
         cfg = self.env_config()
-        return {"scenes": list(cfg.scenes), "episodes_per_scene": cfg.episodes_per_scene,
-                "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
-                "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
-                "workers": self.il.collect_workers, "seed": self.il.seed,
-                "motion": asdict(cfg.motion), "grid": asdict(cfg.grid),
-                # under DDP each rank collects its own share (its scenes and streams)
-                "rank": self.global_rank, "world_size": self._world()}
+        out = {"scenes": list(cfg.scenes), "episodes_per_scene": cfg.episodes_per_scene,
+               "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
+               "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
+               "workers": self.il.collect_workers, "seed": self.il.seed,
+               "motion": asdict(cfg.motion), "grid": asdict(cfg.grid),
+               # under DDP each rank collects its own share (its scenes and streams)
+               "rank": self.global_rank, "world_size": self._world()}
+        files = {s: f for s in cfg.scenes if (f := scene_fingerprint(s))}
+        if files:  # procedural houses: their ids say everything (and keep their old key)
+            out["scene_fingerprints"] = files
+        return out
 
     def _world(self) -> int:
         return max(1, self.trainer.world_size) if self._trainer is not None else 1

@@ -17,6 +17,10 @@ from pathlib import Path
 from memnav.envs.assets import manifest_target
 
 _MJCF_DIRS = {"mesh": "meshdir", "hfield": "meshdir", "skin": "meshdir", "texture": "texturedir"}
+READING_VERSION = "2"
+"""How memnav reads scene files; bumped when that changes what a file becomes (2: stage
+configs, up axes judged by what hangs below the floor, open scenes), so caches keyed by a
+fingerprint are not served from an older reading."""
 
 
 def scene_files(scene_id: str) -> list[Path]:
@@ -34,6 +38,7 @@ def scene_fingerprint(scene_id: str) -> str:
     if not files:
         return ""
     h = hashlib.sha1(scene_id.encode())
+    h.update(READING_VERSION.encode())
     for f in files:
         h.update(f.name.encode())
         with open(f, "rb") as fh:
