@@ -22,13 +22,14 @@ from memnav.models.agent import MemoryAgent
 
 def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int = 8,
                   difficulties: tuple[str, ...] = ("easy", "medium"), max_steps: int = 80,
-                  seed: int = 0, split: str = "test") -> dict:
+                  seed: int = 0, split: str = "test", greedy: bool = True) -> dict:
     """Runs the check; returns the summary fields: ``heldout_success`` (and ``_ci``,
     ``heldout_spl``), ``heldout_reached`` (share of episodes that came within the success
     distance at some step), ``heldout_stopped`` (share ended by STOP, not by the step
     limit), ``blind_success`` (and ``_ci``, ``blind_walker``),
     ``heldout_episodes``, ``heldout_above_blind`` and the per-bin table
-    (``heldout_results``)."""
+    (``heldout_results``). ``greedy=False`` samples the policy's actions (seeded): the
+    stochastic policy itself, which does not get stuck in the loops a greedy one can."""
     c = agent.config
     cfg = eval_config(split, scenes, episodes_per_scene, tuple(difficulties),
                       CameraConfig(views=c.views, height=c.size, width=c.size),
@@ -41,7 +42,7 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
         dist.append(float(info["distance_to_goal"]))
 
     try:
-        results = run_episodes(PolicyAgent(agent, greedy=True, seed=seed), env, n, seed=seed,
+        results = run_episodes(PolicyAgent(agent, greedy=greedy, seed=seed), env, n, seed=seed,
                                trajectories=False, on_step=on_step)
     finally:
         env.close()
