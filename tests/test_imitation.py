@@ -19,7 +19,7 @@ from memnav.envs.oracle import follower_for
 from memnav.envs.render import CameraConfig
 from memnav.lit.dagger import beta_schedule, collect_round, quotas
 from memnav.lit.expert_data import ExpertDataset
-from memnav.lit.imitation import inflection_weights
+from memnav.lit.imitation import goal_vectors, inflection_weights
 
 ROOT = Path(__file__).resolve().parents[1]
 CORRIDOR = str(ROOT / "assets/scenes/corridor_house.json")
@@ -250,6 +250,66 @@ def test_a_short_imitation_fit_navigates_the_corridor_house(tmp_path):
     assert success >= max(0.5, blind + 0.3), (success, blind)
     _, late, _ = _fit_corridor(tmp_path / "late", 1)
     assert late <= success - 0.3, (late, success)
+
+
+def test_goal_vectors_on_hand_made_poses():
+    """Bearing relative to the heading (left positive, as TURN_LEFT raises the yaw, and
+    forward is (cos yaw, sin yaw)) and distance / 3 m; (0, 0, 0) on the goal."""
+    poses = np.array([[0, 0, 0], [0, 0, np.pi / 2], [1, 1, np.pi], [2, 0, 0.3]])
+    goals = np.array([[0, 2, 0], [0, 2, 1], [0, 2, 2], [2, 0, 1]])
+    r = np.sqrt(0.5)
+    want = [[0, 1, 2 / 3], [1, 0, 2 / 3], [r, -r, np.sqrt(2) / 3], [0, 0, 0]]
+    np.testing.assert_allclose(goal_vectors(poses, goals), want, atol=1e-6)
+    yaw = 0.7  # one forward step along the heading: the goal that lies there is dead ahead
+    ahead = np.array([[0.25 * np.cos(yaw), 0.25 * np.sin(yaw), 0.0]])
+    np.testing.assert_allclose(goal_vectors(np.array([[0, 0, yaw]]), ahead),
+                               [[1, 0, 0.25 / 3]], atol=1e-6)
+
+
+@pytest.mark.filterwarnings("ignore:You are trying to `self.log")  # no Trainer here
+def test_aux_targets_follow_the_stored_poses_and_train(tmp_path):
+    """With ``aux_coef``, each batch step's auxiliary target is where its episode's goal lies
+    from the pose stored with that frame (whatever order the batch reads the disk in), a few
+    optimiser steps on one batch lower the auxiliary loss, and the option needs the head."""
+    import torch
+
+    from memnav.lit.imitation import ImitationModule
+
+    kw = dict(imitation=dict(episodes=6, dagger_rounds=0, collect_workers=1, aux_coef=1.0,
+                             data_root=str(tmp_path)),
+              task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                        max_steps=30), workers=dict(vector_context="sync"))
+    model = dict(backbone="small", size=16, hidden=32, head_hidden=32, augment=False)
+    with pytest.raises(ValueError, match="aux_coef > 0 and model.aux_head"):
+        ImitationModule(model=model, **kw)
+    torch.manual_seed(0)
+    module = ImitationModule(model={**model, "aux_head": True}, **kw)
+    module.collect(0)
+    module._cache = module._build_cache()
+    eps = module._cache["episodes"]
+    order = list(range(len(eps)))[::-1]
+    batch = module._batch(order)
+    ds = module.dataset
+    for b, k in enumerate(order):
+        r = eps[k]
+        want = goal_vectors(ds.poses[r.start:r.stop], np.repeat([r.goal], r.length, 0))
+        np.testing.assert_allclose(batch["aux_target"][:r.length, b].numpy(), want)
+        assert not batch["aux_target"][r.length:, b].any()
+    assert float(batch["aux_target"][..., 2].max()) > 0.5  # easy: 1.5-3 m at the start
+    opt = torch.optim.Adam([p for p in module.policy.parameters() if p.requires_grad], 1e-2)
+
+    @torch.no_grad()
+    def aux_loss():
+        _, joint = module.forward_batch(batch, joint=True)
+        v = batch["valid"]
+        return (module.policy.aux(joint[v]) - batch["aux_target"][v]).pow(2).mean()
+
+    first = float(aux_loss())
+    for _ in range(30):
+        opt.zero_grad()
+        module.training_step(batch, 0).backward()
+        opt.step()
+    assert float(aux_loss()) < 0.5 * first
 
 
 @pytest.fixture(scope="module")

@@ -55,6 +55,7 @@ model:
       max_frames: 450000
       seed: 0
       val_episodes: 200
+      aux_coef: 0.0  # > 0 with model.aux_head: regress where the goal lies (not in the paper)
     task:
       train_scenes: 72
       episodes_per_scene: 200

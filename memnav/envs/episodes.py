@@ -55,6 +55,7 @@ from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.navgrid import NavGrid, steepest_neighbour
 from memnav.envs.scene import Scene
 from memnav.envs.scene_ids import SceneSplits
+from memnav.values import is_number, is_vector
 
 log = logging.getLogger("memnav.episodes")
 
@@ -354,14 +355,14 @@ def episode_from_dict(d: Any, where: str) -> Episode:
         else:  # the public dataset has none: Habitat's heading from the id
             gyaw = default_goal_yaw(eid)
         radius = g.get("radius")
-        if radius is not None and not (_number(radius) and radius > 0):
+        if radius is not None and not (is_number(radius) and radius > 0):
             raise ValueError(f"goals[0].radius: expected a positive number or null, got "
                              f"{radius!r}")
         info = d.get("info") or {}
         if not isinstance(info, dict):
             raise ValueError(f"info: expected an object, got {info!r}")
         geo = info.get("geodesic_distance")
-        if not (_number(geo) and geo >= 0):
+        if not (is_number(geo) and geo >= 0):
             raise ValueError("info.geodesic_distance: expected a finite number >= 0, got "
                              f"{geo!r}")
         diff = info.get("difficulty") or ours.get("difficulty") or difficulty_of(geo)
@@ -380,12 +381,8 @@ def episode_from_dict(d: Any, where: str) -> Episode:
         raise ValueError(f"{where}: {e}") from None
 
 
-def _number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def _vec(v: Any, n: int, name: str) -> list[float]:
-    if not isinstance(v, (list, tuple)) or len(v) != n or not all(_number(x) for x in v):
+    if not is_vector(v, n):
         raise ValueError(f"{name}: expected {n} finite numbers, got {v!r}")
     return list(v)
 

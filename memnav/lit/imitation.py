@@ -94,6 +94,10 @@ class ImitationConfig:
     val_episodes: int = 0
     """After each round: greedy success on this many val-split episodes (the evaluation
     options' houses and bins), the learning curve's points (0: off)."""
+    aux_coef: float = 0.0
+    """Weight of a regression of the agent's ``aux_head`` onto where the goal lies
+    (``goal_vectors``, from the dataset's exact poses; privileged, training only; 0: off;
+    needs ``model.aux_head``). Not in the paper."""
 
     def __post_init__(self):
         for name in ("episodes", "epochs_per_round", "batch_size",
@@ -109,6 +113,8 @@ class ImitationConfig:
         for name in ("inflection_weight", "stop_weight"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"imitation.{name}: must be > 0, got {getattr(self, name)}")
+        if not self.aux_coef >= 0:
+            raise ValueError(f"imitation.aux_coef: must be >= 0, got {self.aux_coef}")
 
 
 def inflection_weights(labels: np.ndarray, episode_start: np.ndarray, weight: float,
@@ -122,6 +128,21 @@ def inflection_weights(labels: np.ndarray, episode_start: np.ndarray, weight: fl
     change |= np.asarray(episode_start, bool)
     w = np.where(change, weight, 1.0) * np.where(labels == int(Action.STOP), stop_weight, 1.0)
     return w.astype(np.float32)
+
+
+def goal_vectors(poses: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` float32: where each goal ``(x, y, yaw)`` lies from each pose ``(x, y,
+    yaw)``: the cosine and sine of its bearing relative to the heading (0, 0 on the goal)
+    and the straight-line distance / 3 m. The auxiliary labels of imitation (PPO's aux head
+    regresses the shortest path's direction and the geodesic distance, the same wherever
+    the goal is in sight)."""
+    poses, goals = np.asarray(poses, np.float64), np.asarray(goals, np.float64)
+    dx, dy = goals[:, 0] - poses[:, 0], goals[:, 1] - poses[:, 1]
+    d = np.hypot(dx, dy)
+    a = np.arctan2(dy, dx) - poses[:, 2]
+    on = d < 1e-9
+    return np.stack([np.where(on, 0.0, np.cos(a)), np.where(on, 0.0, np.sin(a)), d / 3.0],
+                    -1).astype(np.float32)
 
 
 def weights_hash(module: torch.nn.Module) -> str:
@@ -166,9 +187,10 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         self.task = coerce(TaskConfig, task)
         self.workers = coerce(WorkerConfig, workers)
         self.evaluation = coerce(EvalConfig, evaluation)
-        if self.agent_config.aux_head:
-            raise ValueError("model.aux_head: the imitation stage has no auxiliary labels; "
-                             "train the aux head in PPO fine-tuning")
+        if (self.il.aux_coef > 0) != self.agent_config.aux_head:
+            raise ValueError("imitation.aux_coef > 0 and model.aux_head go together (the loss "
+                             f"and the head it trains): got aux_coef={self.il.aux_coef}, "
+                             f"aux_head={self.agent_config.aux_head}")
         self.save_hyperparameters({"model": asdict(self.agent_config),
                                    "imitation": asdict(self.il), "task": asdict(self.task),
                                    "workers": asdict(self.workers),
@@ -407,6 +429,11 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
                "prev_action": torch.from_numpy(prev),
                "not_done": torch.from_numpy((~start).astype(np.float32)),
                "weight": torch.from_numpy(weight)}
+        if self.il.aux_coef > 0:
+            goals = np.broadcast_to(np.array([r.goal for r in recs]), (T, B, 3))
+            aux = np.zeros((T, B, 3), np.float32)
+            aux[valid] = goal_vectors(ds.poses[pos], goals[valid])
+            out["aux_target"] = torch.from_numpy(aux)
         if "feats" not in c:
             order = np.argsort(pos)
             rgb = np.empty((len(pos), *ds.pano), np.uint8)
@@ -421,8 +448,9 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
 
     # ------------------------------------------------------------------ learning
 
-    def forward_batch(self, batch: dict[str, torch.Tensor]):
-        """Logits ``(T, B, A)`` of a batch, the policy reading what it read acting."""
+    def forward_batch(self, batch: dict[str, torch.Tensor], joint: bool = False):
+        """Logits ``(T, B, A)`` of a batch, the policy reading what it read acting (and the
+        heads' input ``(T, B, J)`` if ``joint``)."""
         c, agent, pol = self._cache, self.agent, self.policy
         valid, dev = batch["valid"], self.device
         T, B = valid.shape
@@ -452,17 +480,24 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             e_goal = c["goal_emb"][eps].to(dev)[col]
             score = torch.sigmoid(agent.reach.logits(e_obs, e_goal))
         shape = feats.new_zeros(1).expand(T, B, 1, 1, 1, 1)  # features given: shapes only
-        logits, _, _, _ = pol(shape, shape, batch["prev_action"], pol.initial_state(B, dev),
-                              batch["not_done"], memory, score, features=(feats, goal_feats))
-        return logits
+        out = pol(shape, shape, batch["prev_action"], pol.initial_state(B, dev),
+                  batch["not_done"], memory, score, features=(feats, goal_feats),
+                  return_joint=joint)
+        return (out[0], out[4]) if joint else out[0]
 
     def training_step(self, batch, batch_idx):
-        logits = self.forward_batch(batch)
+        aux = self.il.aux_coef > 0
+        logits, joint = self.forward_batch(batch, joint=True) if aux else \
+            (self.forward_batch(batch), None)
         w = batch["weight"]
         ce = torch.nn.functional.cross_entropy(logits.flatten(0, 1), batch["labels"].flatten(),
                                                reduction="none").view_as(w)
         loss = (w * ce).sum() / w.sum()
         valid = batch["valid"]
+        if aux:
+            err = (self.policy.aux(joint[valid]) - batch["aux_target"][valid]).pow(2)
+            self.log("train/aux_loss", err.mean(), batch_size=int(valid.sum()))
+            loss = loss + self.il.aux_coef * err.mean()
         logp = torch.log_softmax(logits, -1)
         entropy = -(logp.exp() * logp).sum(-1)[valid].mean()
         if self.il.entropy_floor > 0:

@@ -30,6 +30,7 @@ import numpy as np
 import trimesh
 
 from memnav.envs.assets.gltf import check_extensions
+from memnav.values import is_positive, is_vector
 
 log = logging.getLogger(__name__)
 
@@ -79,29 +80,23 @@ class MeshSceneConfig:
                              "up_axis, not 'auto'")
         scale = self.scale if isinstance(self.scale, (list, tuple)) else None
         if scale is not None:
-            if len(scale) != 3 or not all(_positive(v) for v in scale):
+            if len(scale) != 3 or not all(is_positive(v) for v in scale):
                 raise ValueError("MeshSceneConfig.scale: expected a positive number or three, "
                                  f"got {self.scale!r}")
             object.__setattr__(self, "scale", tuple(float(v) for v in scale))
         off = self.offset
-        if not (isinstance(off, (list, tuple)) and len(off) == 3 and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                for v in off)):
+        if not is_vector(off, 3):
             raise ValueError(f"MeshSceneConfig.offset: expected three numbers, got {off!r}")
         object.__setattr__(self, "offset", tuple(float(v) for v in off))
         for name in ("max_faces", "texture_size", "max_colours") + (() if scale else ("scale",)):
             v = getattr(self, name)
-            if not _positive(v):
+            if not is_positive(v):
                 raise ValueError(f"MeshSceneConfig.{name}: must be a positive number, got {v!r}")
 
     @property
     def scale3(self) -> tuple[float, float, float]:
         s = self.scale
         return tuple(s) if isinstance(s, tuple) else (float(s),) * 3
-
-
-def _positive(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
 
 
 def _axis(name: str) -> np.ndarray:

@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 from pathlib import Path
 
 from memnav.envs.assets.mesh_scene import MeshSceneConfig
+from memnav.values import is_positive, is_vector
 
 log = logging.getLogger(__name__)
 
@@ -34,18 +34,13 @@ _MESHES = (".glb", ".gltf", ".obj", ".ply", ".stl")
 
 def _axis(v, path: Path, key: str) -> str:
     """An axis-aligned vector as an axis name ('z', '-y', ...)."""
-    ok = isinstance(v, list) and len(v) == 3 and all(
-        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+    ok = isinstance(v, list) and is_vector(v, 3)
     big = [k for k, x in enumerate(v) if abs(x) > 1e-6] if ok else []
     if len(big) != 1:
         raise ValueError(f"{path}: {key}: expected an axis-aligned vector such as [0, 0, 1], "
                          f"got {v!r}")
     k = big[0]
     return ("-" if v[k] < 0 else "") + "xyz"[k]
-
-
-def _positive(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
 
 
 def read_stage_config(path: str | Path) -> tuple[Path, MeshSceneConfig]:
@@ -84,17 +79,15 @@ def read_stage_config(path: str | Path) -> tuple[Path, MeshSceneConfig]:
         raise ValueError(f"{path}: {' and '.join(parts)} must be perpendicular; give both "
                          "'up' and 'front'")
     scale = doc.get("scale", 1.0)
-    scale = [scale] * 3 if _positive(scale) else scale
-    if not (isinstance(scale, list) and len(scale) == 3 and all(_positive(v) for v in scale)):
+    scale = [scale] * 3 if is_positive(scale) else scale
+    if not (isinstance(scale, list) and len(scale) == 3 and all(is_positive(v) for v in scale)):
         raise ValueError(f"{path}: scale: expected a positive number or three, got "
                          f"{doc.get('scale')!r}")
     units = doc.get("units_to_meters", 1.0)
-    if not _positive(units):
+    if not is_positive(units):
         raise ValueError(f"{path}: units_to_meters: expected a positive number, got {units!r}")
     origin = doc.get("origin", [0, 0, 0])
-    if not (isinstance(origin, list) and len(origin) == 3 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            for v in origin)):
+    if not (isinstance(origin, list) and is_vector(origin, 3)):
         raise ValueError(f"{path}: origin: expected three numbers, got {origin!r}")
     x, y, z = (float(v) for v in origin)  # Habitat's world (y up) -> memnav's (z up)
     return target, MeshSceneConfig(up_axis=up, front_axis=front,
