@@ -180,3 +180,34 @@ def test_actor_lr_ramps_after_the_critic_warmup_and_resumes(ckpt, tmp_path):
     assert [PPOConfig(**ppo).actor_lr_scale(u) for u in range(8)] == [*scale, 1]
     assert [PPOConfig(critic_warmup_updates=1).actor_lr_scale(u) for u in range(3)] == [0, 1, 1]
     assert PPOConfig(actor_warmup_updates=2).actor_lr_scale(0) == 0.5
+
+
+def test_env_seed_keeps_fine_tuning_off_the_imitation_episodes(tmp_path):
+    """With the imitation's seed, PPO's envs start on the very episodes round 0 recorded
+    (their first panoramas are the stored ones); with ``env_seed`` 500000, as the
+    fine-tuning configs have it, on none of them."""
+    import numpy as np
+
+    from memnav.lit.imitation import ImitationModule
+
+    task = dict(train_scenes=1, episodes_per_scene=4, difficulties=["easy"], max_steps=30)
+    il = ImitationModule(model=BASE["model"], task=task, workers=dict(vector_context="sync"),
+                         imitation=dict(episodes=4, dagger_rounds=0, collect_workers=2,
+                                        data_root=str(tmp_path)))
+    il.collect(0)
+    ds = il.dataset
+    stored = [np.asarray(ds.frames[r.start]) for r in ds.episodes()]
+
+    def first_frames(env_seed: int) -> list:
+        m = PPOModule(**config(task=task, ppo=dict(env_seed=env_seed)))
+        m._start_envs()
+        try:
+            return [o.numpy() for g in m._collector.groups for o in g.obs["rgb"]]
+        finally:
+            m.teardown("fit")
+
+    def recorded(frame) -> bool:
+        return any(np.array_equal(frame, s) for s in stored)
+
+    assert all(recorded(f) for f in first_frames(0))
+    assert not any(recorded(f) for f in first_frames(500_000))

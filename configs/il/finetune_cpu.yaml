@@ -22,6 +22,7 @@ model:
       freeze_encoder: true
     ppo:
       lr: 1.0e-04
+      env_seed: 500000  # episodes the imitation rounds never saw
       critic_warmup_updates: 20
       actor_warmup_updates: 20
       reinit_critic: false

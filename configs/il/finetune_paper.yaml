@@ -12,6 +12,7 @@ model:
     init_checkpoint: null  # the imitation run's checkpoint
     ppo:
       lr: 9.0e-05
+      env_seed: 500000  # episodes the imitation rounds never saw
       critic_warmup_updates: 500
       actor_warmup_updates: 500
       reinit_critic: true

@@ -39,6 +39,7 @@ model:
       ppo_epochs: 2
       num_minibatches: 2
       lr: 1.0e-04
+      env_seed: 500000  # episodes the imitation rounds never saw
       critic_warmup_updates: 6
       actor_warmup_updates: 6
       max_env_steps: null

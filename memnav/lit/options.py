@@ -54,6 +54,10 @@ class PPOConfig:
     """Then updates over which the lr of all but the critic ramps from 0 to ``lr`` (PIRLNav)."""
     reinit_critic: bool = False
     """Redraw the critic head after loading ``init_checkpoint`` (PIRLNav's fresh critic)."""
+    env_seed: int = 0
+    """Seed of the training envs' episode streams (rank ``r``: ``env_seed + 1000 r``).
+    Fine-tuning an imitation run needs one its collection did not use (its rounds: the
+    imitation seed + 7919 per round), or its first pass replays the cloned episodes."""
 
     def __post_init__(self):
         if self.aux_coef < 0:

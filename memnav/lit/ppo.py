@@ -180,8 +180,8 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
                                      step_timeout=w.env_step_timeout,
                                      max_restarts=w.max_env_restarts)
         self._collector = Collector(self.agent, self._envs, self.ppo.gamma,
-                                    aux=self.ppo.aux_coef > 0, seed=1000 * rank,
-                                    stats=self.stats)
+                                    aux=self.ppo.aux_coef > 0,
+                                    seed=self.ppo.env_seed + 1000 * rank, stats=self.stats)
         self._buffer = RolloutBuffer(RolloutShape.of(self.agent, self.ppo.rollout_steps, n,
                                                      aux=self.ppo.aux_coef > 0), self.device)
 
