@@ -411,3 +411,33 @@ def test_imitation_and_finetuning_configs_parse_and_agree():
         same = ("backbone", "size", "hidden", "head_hidden", "memory", "goal_reachability",
                 "view_similarity", "freeze_encoder")
         assert {k: il[k] for k in same} == {k: ft[k] for k in same}, v
+
+
+def test_resuming_at_a_round_boundary_collects_the_next_round(tmp_path):
+    """A run resumed from the checkpoint written at the end of round 0, with one more DAgger
+    round asked for, collects that round before training on (Lightning restores such a run
+    with ``current_epoch`` one behind)."""
+    from memnav.lit.imitation import ImitationModule
+
+    def module(rounds: int) -> ImitationModule:
+        return ImitationModule(
+            model=dict(backbone="small", size=16, hidden=16, head_hidden=16, augment=False),
+            imitation=dict(episodes=3, dagger_rounds=rounds, dagger_episodes=2,
+                           epochs_per_round=1, collect_workers=1, data_root=str(tmp_path)),
+            task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                      max_steps=20),
+            workers=dict(vector_context="sync"))
+
+    def trainer(**kw) -> L.Trainer:
+        return L.Trainer(max_epochs=-1, accelerator="cpu", logger=False,
+                         enable_progress_bar=False, enable_model_summary=False, **kw)
+
+    ckpt = L.pytorch.callbacks.ModelCheckpoint(dirpath=tmp_path / "ckpt", save_last=True)
+    first = module(0)
+    trainer(callbacks=[ckpt]).fit(first)
+    assert set(first.rounds) == {0}
+    resumed = module(1)
+    trainer(enable_checkpointing=False).fit(resumed, ckpt_path=str(tmp_path / "ckpt/last.ckpt"))
+    assert set(resumed.rounds) == {0, 1}
+    assert {r.round for r in resumed.episodes()} == {0, 1}
+    assert [p["round"] for p in resumed.curve] == [0, 1]

@@ -365,14 +365,17 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
     def epoch_batches(self):
         """Collects the round this epoch starts (if any), then yields its batches."""
         e = self.il.epochs_per_round
-        round_ = self.current_epoch // e
-        if self.current_epoch % e == 0 and round_ <= self.il.dagger_rounds \
+        # epochs finished: ``current_epoch`` lags by one when a run resumes from a checkpoint
+        # saved at an epoch's end (Lightning counts it processed, not completed), and the
+        # round that epoch starts would go uncollected
+        epoch = self.trainer.fit_loop.epoch_progress.current.processed
+        round_ = epoch // e
+        if epoch % e == 0 and round_ <= self.il.dagger_rounds \
                 and round_ not in self.rounds:  # a resumed run has its rounds recorded
             self.collect(round_)
         if self._cache is None:
             self._cache = self._build_cache()
-        batches = self._batches(np.random.default_rng([self.il.seed, self.global_rank,
-                                                       self.current_epoch]))
+        batches = self._batches(np.random.default_rng([self.il.seed, self.global_rank, epoch]))
         n = len(batches)
         if self._world() > 1:  # every rank takes as many optimiser steps (DDP's all-reduce)
             count = torch.tensor([n], device=self.device)
