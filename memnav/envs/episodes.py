@@ -55,7 +55,7 @@ from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.navgrid import NavGrid, steepest_neighbour
 from memnav.envs.scene import Scene
 from memnav.envs.scene_ids import SceneSplits
-from memnav.values import is_number, is_vector
+from memnav.values import is_number, is_positive, is_vector
 
 log = logging.getLogger("memnav.episodes")
 
@@ -355,7 +355,7 @@ def episode_from_dict(d: Any, where: str) -> Episode:
         else:  # the public dataset has none: Habitat's heading from the id
             gyaw = default_goal_yaw(eid)
         radius = g.get("radius")
-        if radius is not None and not (is_number(radius) and radius > 0):
+        if radius is not None and not is_positive(radius):
             raise ValueError(f"goals[0].radius: expected a positive number or null, got "
                              f"{radius!r}")
         info = d.get("info") or {}

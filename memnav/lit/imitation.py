@@ -489,18 +489,16 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         return (out[0], out[4]) if joint else out[0]
 
     def training_step(self, batch, batch_idx):
-        aux = self.il.aux_coef > 0
-        logits, joint = self.forward_batch(batch, joint=True) if aux else \
-            (self.forward_batch(batch), None)
+        logits, joint = self.forward_batch(batch, joint=True)  # the heads' input: no extra work
         w = batch["weight"]
         ce = torch.nn.functional.cross_entropy(logits.flatten(0, 1), batch["labels"].flatten(),
                                                reduction="none").view_as(w)
         loss = (w * ce).sum() / w.sum()
         valid = batch["valid"]
-        if aux:
-            err = (self.policy.aux(joint[valid]) - batch["aux_target"][valid]).pow(2)
-            self.log("train/aux_loss", err.mean(), batch_size=int(valid.sum()))
-            loss = loss + self.il.aux_coef * err.mean()
+        if self.il.aux_coef > 0:
+            aux_loss = (self.policy.aux(joint[valid]) - batch["aux_target"][valid]).pow(2).mean()
+            self.log("train/aux_loss", aux_loss, batch_size=int(valid.sum()))
+            loss = loss + self.il.aux_coef * aux_loss
         logp = torch.log_softmax(logits, -1)
         entropy = -(logp.exp() * logp).sum(-1)[valid].mean()
         if self.il.entropy_floor > 0:
