@@ -362,11 +362,38 @@ def test_resume_continues_counters_and_curves(tmp_path):
     ckpt = run / "version_0" / "checkpoints" / "last.ckpt"
     state = torch.load(ckpt, weights_only=False)
     assert state["memnav"]["env_steps"] == 16 and state["global_step"] == 4
-    second = subprocess.run(base + ["--trainer.max_steps", "8", "--ckpt_path", str(ckpt)],
+    # a flag on the command line wins over the checkpoint's hyperparameters (Lightning's
+    # own merge puts the checkpoint's entropy_coef back, silently)
+    old = state["hyper_parameters"]["ppo"]["entropy_coef"]
+    second = subprocess.run(base + ["--trainer.max_steps", "8", "--ckpt_path", str(ckpt),
+                                    f"--model.ppo.entropy_coef={old / 2}"],
                             capture_output=True, text=True, timeout=300, cwd=root)
     assert second.returncode == 0, second.stderr[-3000:]
+    assert f"ppo.entropy_coef {old!r} -> {old / 2!r}" in second.stderr
     summary = json.loads((run / "version_1" / "summary.json").read_text())
     assert summary["global_step"] == 8 and summary["env_steps"] == 32.0
+    resumed = torch.load(run / "version_1" / "checkpoints" / "last.ckpt", weights_only=False)
+    assert resumed["hyper_parameters"]["ppo"]["entropy_coef"] == old / 2
+    assert resumed["hyper_parameters"]["model"] == state["hyper_parameters"]["model"]
+
+
+def test_model_flags_read_the_command_line_as_nested_init_args():
+    from memnav.lit.cli import changes, deep_update, model_flags
+
+    flags = model_flags(["fit", "--config", "x.yaml", "--model.imitation.dagger_rounds", "3",
+                         "--model.imitation.beta=0.5", "--trainer.max_time", "00:01:00:00",
+                         "--model.init_args.ppo.lr", "1e-3", "--ckpt_path", "a.ckpt",
+                         "--model.task.scenes", "split:val:2", "--model.model.goal_fusion",
+                         "true"])
+    assert flags == {"imitation": {"dagger_rounds": 3, "beta": 0.5}, "ppo": {"lr": 1e-3},
+                     "task": {"scenes": "split:val:2"}, "model": {"goal_fusion": True}}
+    saved = {"imitation": {"dagger_rounds": 1, "beta": 0.75, "episodes": 9},
+             "model": {"goal_fusion": True, "size": 64}}
+    merged = deep_update(saved, flags)
+    assert merged["imitation"] == {"dagger_rounds": 3, "beta": 0.5, "episodes": 9}
+    assert merged["model"] == {"goal_fusion": True, "size": 64}
+    assert [k for k, *_ in changes(saved, flags)] == ["imitation.dagger_rounds",
+                                                     "imitation.beta", "ppo", "task"]
 
 
 def test_cli_trainer_writes_checkpoints_atomically(tmp_path):

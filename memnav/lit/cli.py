@@ -22,6 +22,7 @@ from argparse import ArgumentError
 from pathlib import Path
 
 import lightning as L
+import yaml
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI
 
@@ -47,6 +48,63 @@ _SKIP = re.compile(r"^(- )?(Does not validate against any of the Union subtypes|
                    r"Errors:$|Expected a <class 'NoneType'>|Given value type: |Given value: |"
                    r"Problem with given class_path )")
 _KEY = re.compile(r'^(- )?Parser key "([^"]+)":')
+
+
+def model_flags(args: list[str]) -> dict:
+    """The ``--model.<group>.<option> value`` flags of a command line (``--model.init_args.``
+    too, ``=value`` too) as nested init args (values: ``flag_value``): ``["--model.imitation.beta", "0.5"]`` -> ``{"imitation": {"beta": 0.5}}``."""
+    out: dict = {}
+    i = 0
+    while i < len(args):
+        flag, value = args[i], None
+        i += 1
+        if not flag.startswith("--model."):
+            continue
+        if "=" in flag:
+            flag, value = flag.split("=", 1)
+        elif i < len(args):
+            value, i = args[i], i + 1
+        if value is None:
+            continue
+        keys = flag.removeprefix("--model.").removeprefix("init_args.").split(".")
+        if keys[0] in ("class_path", "dict_kwargs"):
+            continue
+        node = out
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+        node[keys[-1]] = flag_value(value)
+    return out
+
+
+_EXP = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+def flag_value(text: str) -> object:
+    """A flag's value read as YAML, ``1e-3`` as a number too (as jsonargparse reads it;
+    YAML 1.1 wants ``1.0e-3``)."""
+    value = yaml.safe_load(text)
+    return float(value) if isinstance(value, str) and _EXP.fullmatch(value) else value
+
+
+def deep_update(base: dict, new: dict) -> dict:
+    """``base`` with ``new``'s leaves put in (nested dicts merged, not replaced)."""
+    out = dict(base)
+    for k, v in new.items():
+        out[k] = deep_update(out[k], v) if isinstance(v, dict) and isinstance(out.get(k),
+                                                                              dict) else v
+    return out
+
+
+def changes(base: dict, new: dict, prefix: str = "") -> list[tuple[str, object, object]]:
+    """(dotted key, old, new) for each leaf of ``new`` that differs from ``base``."""
+    out = []
+    for k, v in new.items():
+        old = base.get(k) if isinstance(base, dict) else None
+        if isinstance(v, dict) and isinstance(old, dict):
+            out += changes(old, v, f"{prefix}{k}.")
+        elif old != v:
+            out.append((f"{prefix}{k}", old, v))
+    return out
 
 
 def parse_error_line(message: str) -> str:
@@ -88,6 +146,13 @@ class MemnavCLI(LightningCLI):
         trainer.strategy.checkpoint_io = AtomicCheckpointIO()
         return trainer
 
+    def parse_arguments(self, parser, args) -> None:
+        # kept for ``_merge_ckpt_hparams``: flags given on the command line win over the
+        # checkpoint's hyperparameters
+        self._cli_args = list(sys.argv[1:] if args is None else
+                              args if isinstance(args, (list, tuple)) else [])
+        super().parse_arguments(parser, args)
+
     def _parse_ckpt_path(self) -> None:
         """Lightning's step after parsing: here, ``_merge_ckpt_hparams``, then the stage-2
         inputs (checkpoints, view size, option groups) checked under their flags, before
@@ -99,10 +164,14 @@ class MemnavCLI(LightningCLI):
 
     def _merge_ckpt_hparams(self) -> None:
         """As Lightning's ``_parse_ckpt_path`` (a checkpoint's hyperparameters override the
-        config), for modules whose hyperparameters are their grouped options (``PPOModule``)
-        as well as for those Lightning recorded itself, except that the evaluation options
-        (PPO's ``evaluation`` group) keep the values of the config and command line: they say
-        how to test, not what was trained."""
+        config files), for modules whose hyperparameters are their grouped options
+        (``PPOModule``) as well as for those Lightning recorded itself, except that:
+
+        - the evaluation options (PPO's ``evaluation`` group) keep the values of the config
+          and command line: they say how to test, not what was trained;
+        - ``--model.*`` flags given on the command line win (resume with more DAgger rounds:
+          ``--ckpt_path last.ckpt --model.imitation.dagger_rounds 3``); Lightning's own step
+          would silently put the checkpoint's value back."""
         sub = self.config.get("subcommand")
         ckpt_path = self.config[sub].get("ckpt_path") if sub else None
         if not (ckpt_path and Path(ckpt_path).is_file()):
@@ -121,6 +190,12 @@ class MemnavCLI(LightningCLI):
         keep = (model.get("init_args") or {}).get("evaluation") if model is not None else None
         if keep is not None:
             init["evaluation"] = keep
+        flags = model_flags(getattr(self, "_cli_args", []))
+        changed = [f"{k} {v0!r} -> {v1!r}" for k, v0, v1 in changes(init, flags)]
+        if changed:
+            print(f"--ckpt_path {ckpt_path}: the command line overrides the checkpoint's "
+                  f"{', '.join(changed)}", file=sys.stderr)
+        init = deep_update(init, flags)
         try:
             self.config = self.parser.parse_object(
                 {sub: {"model": {"class_path": class_path, "init_args": init}}}, self.config)
