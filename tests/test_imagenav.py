@@ -312,3 +312,23 @@ def test_an_env_keeps_recent_scenes_built(monkeypatch):
     for _ in range(5):
         env.reset()
     assert loads == ["house_000003", "house_000008"]
+
+
+def test_consecutive_episodes_of_a_house_have_their_own_starts():
+    """One start per episode by default; ``goals_per_start`` 10 lets the 8 episodes a house
+    serves in a row share one start (correlated episodes, too narrow an interval)."""
+    def starts(**kw) -> set:
+        env = ImageNavEnv(ImageNavConfig(**{**SMALL, "episodes_per_scene": 8,
+                                            "difficulties": ("easy", "medium")},
+                                         render_observations=False, **kw))
+        env.reset(seed=0)
+        out = set()
+        for _ in range(8):
+            out.add(tuple(round(v, 6) for v in env.episode.start[:2]))
+            env.reset()
+        return out
+
+    assert len(starts()) == 8
+    assert len(starts(goals_per_start=10)) == 1
+    with pytest.raises(ValueError, match="goals_per_start"):
+        ImageNavConfig(**SMALL, goals_per_start=0)

@@ -40,6 +40,10 @@ class ImageNavConfig:
     """Consecutive episodes served from one scene before switching."""
     difficulties: tuple[str, ...] = ("easy", "medium", "hard")
     """Bins sampled (round robin) when generating episodes on the fly."""
+    goals_per_start: int = 1
+    """Episodes generated on the fly that share one start (``generate_episodes``). More
+    saves fast-marching solves (~13 ms each) but correlates episodes: at 10, the 8
+    consecutive episodes of a house share one start, and 96 held-out episodes hold 12."""
     success_distance: float = 1.0
     """STOP within this geodesic distance (m) of the goal succeeds."""
     success_reward: float = 2.5
@@ -87,8 +91,10 @@ class ImageNavConfig:
         if self.progress_mode not in ("delta", "best"):
             raise ValueError(f"ImageNavConfig.progress_mode: expected 'delta' or 'best', got "
                              f"{self.progress_mode!r}")
-        if self.episodes_per_scene < 1 or self.max_steps < 1:
-            raise ValueError("ImageNavConfig: episodes_per_scene and max_steps must be >= 1")
+        if self.episodes_per_scene < 1 or self.max_steps < 1 or self.goals_per_start < 1:
+            raise ValueError("ImageNavConfig: episodes_per_scene, max_steps and goals_per_start "
+                             f"must be >= 1, got {self.episodes_per_scene}, {self.max_steps}, "
+                             f"{self.goals_per_start}")
 
 
 def spl(success: bool, shortest: float, path_length: float) -> float:
@@ -172,7 +178,7 @@ class ImageNavEnv(gym.Env):
         # a small house may not fill the far bins: those are skipped (with a warning) and
         # the episode count is topped up from the nearest bin
         kwargs = dict(goal_radius=self.config.success_distance, room_of=scene.room_of,
-                      floor_height=scene.floor_z)
+                      floor_height=scene.floor_z, goals_per_start=self.config.goals_per_start)
         eps = generate_episodes(scene.grid, scene_id, counts, self._stream_rng,
                                 skip_unfillable=True, **kwargs)
         if len(eps) < n:
