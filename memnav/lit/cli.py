@@ -52,7 +52,8 @@ _KEY = re.compile(r'^(- )?Parser key "([^"]+)":')
 
 def model_flags(args: list[str]) -> dict:
     """The ``--model.<group>.<option> value`` flags of a command line (``--model.init_args.``
-    too, ``=value`` too) as nested init args (values: ``flag_value``): ``["--model.imitation.beta", "0.5"]`` -> ``{"imitation": {"beta": 0.5}}``."""
+    too, ``=value`` too) as nested init args (values: ``flag_value``):
+    ``["--model.imitation.beta", "0.5"]`` -> ``{"imitation": {"beta": 0.5}}``."""
     out: dict = {}
     i = 0
     while i < len(args):

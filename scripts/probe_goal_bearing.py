@@ -1,0 +1,259 @@
+"""Can a small CNN learn *where the goal is* from a panorama and the goal's panorama?
+
+The imitation clones' first turn is a coin flip between left and right (docs/imitation.md,
+sixth session). This probe asks the question without a policy around it: a siamese network
+(stage 1's per-view CNN, trainable or frozen, and a learned match of every current view
+with every goal view) regresses the goal's straight-line bearing relative to the heading
+and its distance, from the exact poses an expert dataset stores with its frames
+(``memnav.lit.expert_data``; labels: ``memnav.lit.imitation.goal_vectors``).
+
+Expert frames mostly face the goal, so "ahead" is a strong constant. Rolling the current
+views by ``r`` quarter turns turns the heading by ``-r * 90`` degrees (view ``i`` looks at
+``yaw - i * 90``) and the bearing by ``+r * 90``: every frame is trained and scored at its
+four rolls, which removes that prior (the constant's median error becomes 90 degrees).
+The goal's views are rolled at random too: the goal's own heading says nothing of where
+it lies.
+
+    python scripts/probe_goal_bearing.py STAGE1_CKPT --train runs/expert_data/<key> \
+        --val <a val-house expert dataset> [--minutes 12] [--frozen] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from memnav.atomic import write_bytes_atomic
+from memnav.lit.expert_data import ExpertDataset
+from memnav.lit.imitation import goal_vectors
+from memnav.models.encoder import PanoramaEncoder
+from memnav.models.reachability import load_reachability_net
+
+PAIR = 16
+"""Features per (current view, goal view) pair."""
+
+
+def open_dataset(path: str | Path) -> ExpertDataset:
+    """An expert dataset directory as written (its own meta.json gives the shapes)."""
+    meta = json.loads((Path(path) / "meta.json").read_text())
+    return ExpertDataset(path, tuple(meta["pano"]), meta["max_frames"], meta["max_episodes"],
+                         meta["settings"])
+
+
+def frames_of(ds: ExpertDataset) -> dict[str, np.ndarray]:
+    """Round 0's frame positions, goal slots, labels (cos, sin, dist / 3) and step in episode."""
+    eps = ds.episodes({0: ""})
+    pos = np.concatenate([np.arange(r.start, r.stop) for r in eps])
+    slot = np.concatenate([np.full(r.length, r.goal_slot) for r in eps])
+    step = np.concatenate([np.arange(r.length) for r in eps])
+    goals = np.concatenate([np.repeat([r.goal], r.length, 0) for r in eps])
+    return {"pos": pos, "slot": slot, "step": step,
+            "target": goal_vectors(ds.poses[pos], goals)}
+
+
+def subset(f: dict, n: int, rng: np.random.Generator) -> dict:
+    """Every episode start and random other frames, ``n`` in all (scoring cost)."""
+    starts = np.flatnonzero(f["step"] == 0)
+    rest = np.setdiff1d(np.arange(len(f["pos"])), starts)
+    keep = np.sort(np.concatenate([starts, rng.choice(rest, max(0, min(len(rest),
+                                                                       n - len(starts))),
+                                                      replace=False)]))
+    return {k: v[keep] for k, v in f.items()}
+
+
+def rolled(target: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Labels after rolling the current views by ``r`` quarter turns (bearing + r * 90)."""
+    a = np.arctan2(target[:, 1], target[:, 0]) + r * (math.pi / 2)
+    on = (target[:, 0] == 0) & (target[:, 1] == 0)
+    return np.stack([np.where(on, 0, np.cos(a)), np.where(on, 0, np.sin(a)), target[:, 2]],
+                    -1).astype(np.float32)
+
+
+def batch(ds: ExpertDataset, f: dict, idx: np.ndarray, r: np.ndarray, rg: np.ndarray):
+    """uint8 panoramas (rolled), goal panoramas (rolled) and labels of frames ``idx``."""
+    rgb = np.stack([np.roll(ds.frames[p], -k, 0) for p, k in zip(f["pos"][idx], r)])
+    goal = np.stack([np.roll(ds.goals[s], -k, 0) for s, k in zip(f["slot"][idx], rg)])
+    return (torch.from_numpy(rgb), torch.from_numpy(goal),
+            torch.from_numpy(rolled(f["target"][idx], r)))
+
+
+class BearingNet(nn.Module):
+    """Per-view CNN -> (current views, goal views, their pairwise match) -> MLP -> 3."""
+
+    def __init__(self, encoder: PanoramaEncoder, frozen: bool, views: int = 4):
+        super().__init__()
+        self.encoder, self.frozen = encoder, frozen
+        if frozen:
+            encoder.requires_grad_(False).eval()
+        d = encoder.out_dim
+        self.pair = nn.Sequential(nn.Linear(d, PAIR), nn.ReLU())
+        self.mlp = nn.Sequential(nn.Linear(2 * views * d + views * views * PAIR, 512),
+                                 nn.ReLU(), nn.Linear(512, 256), nn.ReLU(), nn.Linear(256, 3))
+
+    def forward(self, rgb: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen):
+            a, g = self.encoder(rgb), self.encoder(goal)  # (B, V, D)
+        return self.head(a, g)
+
+    def head(self, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """The bearing from per-view features ``(B, V, D)`` of both panoramas."""
+        an, gn = (nn.functional.normalize(x, dim=-1) for x in (a, g))
+        pairs = self.pair(an.unsqueeze(2) * gn.unsqueeze(1) * a.shape[-1]).flatten(1)
+        return self.mlp(torch.cat([a.flatten(1), g.flatten(1), pairs], -1))
+
+    def train(self, mode: bool = True) -> "BearingNet":
+        super().train(mode)
+        if self.frozen:
+            self.encoder.eval()
+        return self
+
+
+@torch.no_grad()
+def cache_features(net: BearingNet, ds: ExpertDataset, f: dict, batch_size: int = 256):
+    """Frozen per-view features of the frames ``f`` and of their goals: rolling a panorama
+    is then a permutation of its views' features."""
+    out = []
+    for i in range(0, len(f["pos"]), batch_size):
+        out.append(net.encoder(torch.from_numpy(ds.frames[f["pos"][i:i + batch_size]])))
+    slots, inverse = np.unique(f["slot"], return_inverse=True)
+    goals = torch.cat([net.encoder(torch.from_numpy(ds.goals[slots[i:i + batch_size]]))
+                       for i in range(0, len(slots), batch_size)])
+    return torch.cat(out), goals, inverse
+
+
+def feature_batch(feats, goals, inverse, f: dict, idx: np.ndarray, r: np.ndarray,
+                  rg: np.ndarray):
+    """``batch`` from cached features (view ``i`` of a roll by ``k`` is view ``i + k``)."""
+    v = feats.shape[1]
+    cur = (np.arange(v)[None] + r[:, None]) % v
+    gol = (np.arange(v)[None] + rg[:, None]) % v
+    a = feats[torch.from_numpy(idx[:, None]), torch.from_numpy(cur)]
+    g = goals[torch.from_numpy(inverse[idx][:, None]), torch.from_numpy(gol)]
+    return a, g, torch.from_numpy(rolled(f["target"][idx], r))
+
+
+def angle_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Absolute bearing error in degrees."""
+    d = torch.atan2(pred[:, 1], pred[:, 0]) - torch.atan2(target[:, 1], target[:, 0])
+    return (torch.remainder(d + math.pi, 2 * math.pi) - math.pi).abs() * 180 / math.pi
+
+
+def source(net: BearingNet, ds: ExpertDataset, f: dict):
+    """``(get(idx, r, rg) -> (inputs, goal inputs, labels), predict)``: pixels through the
+    whole net, or (frozen) cached features through its head."""
+    if not net.frozen:
+        return (lambda idx, r, rg: batch(ds, f, idx, r, rg)), net
+    feats, goals, inverse = cache_features(net, ds, f)
+    return (lambda idx, r, rg: feature_batch(feats, goals, inverse, f, idx, r, rg)), net.head
+
+
+@torch.no_grad()
+def score(net: BearingNet, get, predict, f: dict, batch_size: int = 128) -> dict:
+    """Every val frame at its four rolls: bearing error where the goal is over 0.5 m away,
+    all frames and episode starts only; at starts with the goal clearly to one side, the
+    share where the sign (left or right) is right; distance error; the constant "ahead"'s
+    error."""
+    net.eval()
+    far = f["target"][:, 2] > 0.5 / 3
+    errs, starts, derr, ahead, sides = [], [], [], [], []
+    for k in range(4):
+        for i in range(0, len(f["pos"]), batch_size):
+            idx = np.arange(i, min(i + batch_size, len(f["pos"])))
+            r = np.full(len(idx), k)
+            x, xg, t = get(idx, r, np.zeros(len(idx), int))
+            p = predict(x, xg)
+            keep = torch.from_numpy(far[idx])
+            e = angle_error(p, t)
+            errs.append(e[keep])
+            start = keep & torch.from_numpy(f["step"][idx] == 0)
+            starts.append(e[start])
+            # left or right: where the goal is clearly to one side (20-160 degrees off)
+            side = start & (t[:, 1].abs() > math.sin(math.radians(20)))
+            sides.append((p[side, 1].sign() == t[side, 1].sign()).float())
+            ahead.append(angle_error(torch.tensor([[1.0, 0.0, 0.0]]).expand_as(t), t)[keep])
+            derr.append((p[:, 2] - t[:, 2]).abs() * 3)
+    e, s, a = torch.cat(errs), torch.cat(starts), torch.cat(ahead)
+    return {"frames": int(len(f["pos"])), "scored": int(len(e)),
+            "bearing_median_deg": float(e.median()),
+            "within_45_deg": float((e < 45).float().mean()),
+            "start_bearing_median_deg": float(s.median()),
+            "start_within_45_deg": float((s < 45).float().mean()),
+            "start_left_right_correct": float(torch.cat(sides).mean()),
+            "distance_mae_m": float(torch.cat(derr).mean()),
+            "ahead_constant_median_deg": float(a.median())}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("stage1", help="stage-1 checkpoint (its g starts the per-view CNN)")
+    p.add_argument("--train", required=True, help="expert dataset directory (round 0 is read)")
+    p.add_argument("--val", required=True, help="expert dataset directory of val houses")
+    p.add_argument("--minutes", type=float, default=12.0)
+    p.add_argument("--val-frames", type=int, default=3000,
+                   help="val frames scored (every episode start, then random ones)")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--frozen", action="store_true",
+                   help="keep stage 1's CNN fixed (its features are cached: much faster)")
+    p.add_argument("--train-frames", type=int, default=0,
+                   help="train on this many random round-0 frames (0: all)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", type=Path)
+    p.add_argument("--save", type=Path, help="write the trained net's state_dict (atomically)")
+    args = p.parse_args()
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    train, val = open_dataset(args.train), open_dataset(args.val)
+    ft, fv = frames_of(train), subset(frames_of(val), args.val_frames, rng)
+    if args.train_frames and args.train_frames < len(ft["pos"]):
+        keep = np.sort(rng.choice(len(ft["pos"]), args.train_frames, replace=False))
+        ft = {k: v[keep] for k, v in ft.items()}
+    g = load_reachability_net(args.stage1).g
+    enc = PanoramaEncoder(g.backbone_name, g.norm, aggregation="none", views=4)
+    enc.load_state_dict(g.state_dict())
+    net = BearingNet(enc, args.frozen)
+    opt = torch.optim.Adam([q for q in net.parameters() if q.requires_grad], lr=args.lr)
+    t0 = time.perf_counter()
+    get_t, predict = source(net, train, ft)
+    get_v, _ = source(net, val, fv)
+    cached = time.perf_counter() - t0
+    before = score(net, get_v, predict, fv)
+    t0, steps, losses = time.perf_counter(), 0, []
+    net.train()
+    while time.perf_counter() - t0 < args.minutes * 60:
+        idx = rng.integers(len(ft["pos"]), size=args.batch_size)
+        x, xg, t = get_t(idx, rng.integers(4, size=len(idx)), rng.integers(4, size=len(idx)))
+        pred = predict(x, xg)
+        loss = nn.functional.mse_loss(pred, t)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+        steps += 1
+        if steps % 200 == 0:
+            print(f"step {steps}: loss {np.mean(losses[-200:]):.4f} "
+                  f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    out = {"frozen": args.frozen, "steps": steps, "batch_size": args.batch_size,
+           "train_frames": int(len(ft["pos"])), "seconds": time.perf_counter() - t0,
+           "cache_seconds": cached,
+           "final_train_loss": float(np.mean(losses[-200:])), "val_before": before,
+           "val": score(net, get_v, predict, fv)}
+    print(json.dumps(out, indent=1))
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=1))
+    if args.save:
+        buf = io.BytesIO()
+        torch.save({"state_dict": net.state_dict(), "probe": out, "stage1": args.stage1}, buf)
+        write_bytes_atomic(args.save, buf.getvalue())
+
+
+if __name__ == "__main__":
+    main()
