@@ -1,6 +1,7 @@
 """MemoryAgent: one acting step for evaluation and PPO collection, checkpoints without
 Lightning, and the truncation bootstrap of the collector."""
 
+import dataclasses
 import json
 import zlib
 from pathlib import Path
@@ -86,8 +87,10 @@ def save_checkpoint(m: PPOModule, path: Path) -> Path:
     return path
 
 
-def evaluate(agent: MemoryAgent, episodes: int = 6, greedy: bool = True, seed: int = 0):
-    env = ImageNavEnv(eval_config("test", 2, 3, ("easy", "medium"), CAMERA, max_steps=25))
+def evaluate(agent: MemoryAgent, episodes: int = 6, greedy: bool = True, seed: int = 0,
+             goals_per_start: int = 1):
+    cfg = eval_config("test", 2, 3, ("easy", "medium"), CAMERA, max_steps=25)
+    env = ImageNavEnv(dataclasses.replace(cfg, goals_per_start=goals_per_start))
     try:
         rows = run_episodes(PolicyAgent(agent, greedy=greedy, seed=seed), env, episodes, seed=0)
     finally:
@@ -115,7 +118,7 @@ def test_a_fixed_checkpoint_evaluates_as_before_the_restructure(stage1, tmp_path
         (tmp_path / "moved.ckpt").rename(stage1)
     assert not agent.training and agent.config.memory == "long_term"
     before = json.loads((DATA / "fixed_eval_before.json").read_text())["episodes"]
-    after = evaluate(agent)
+    after = evaluate(agent, goals_per_start=10)  # the recorded episodes: 10 goals a start
     assert len(after) == len(before) == 6
     # the memories matter there: several episodic writes, a long-term memory kept over episodes
     assert any(len(e["memory_episodic"]) > 1 for e in before)

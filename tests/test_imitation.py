@@ -26,9 +26,16 @@ CORRIDOR = str(ROOT / "assets/scenes/corridor_house.json")
 PANO = (4, 16, 16, 3)
 
 
+# The corridor tests' episodes share starts (10 goals a start), as when they were written:
+# with a start of its own per episode, the best of the blind walkers tuned on 12 episodes of
+# this one-corridor house solved all 12, leaving no bar to clear.
+CORRIDOR_GOALS_PER_START = 10
+
+
 def corridor_config(**kw) -> ImageNavConfig:
     base = dict(scenes=(CORRIDOR,), episodes_per_scene=50, difficulties=("easy",),
-                max_steps=60, camera=CameraConfig(views=4, height=16, width=16))
+                max_steps=60, camera=CameraConfig(views=4, height=16, width=16),
+                goals_per_start=CORRIDOR_GOALS_PER_START)
     return ImageNavConfig(**{**base, **kw})
 
 
@@ -203,6 +210,7 @@ def _fit_corridor(tmp_path, shift: int, episodes: int = 12, **il):
                           batch_size=6, lr=4e-3, collect_workers=1, data_root=str(tmp_path)),
                    **il},
         task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                  goals_per_start=CORRIDOR_GOALS_PER_START,
                   max_steps=60),
         workers=dict(vector_context="sync"))
     if shift:
@@ -278,6 +286,7 @@ def test_aux_targets_follow_the_stored_poses_and_train(tmp_path):
     kw = dict(imitation=dict(episodes=6, dagger_rounds=0, collect_workers=1, aux_coef=1.0,
                              data_root=str(tmp_path)),
               task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                        goals_per_start=CORRIDOR_GOALS_PER_START,
                         max_steps=30), workers=dict(vector_context="sync"))
     model = dict(backbone="small", size=16, hidden=32, head_hidden=32, augment=False)
     with pytest.raises(ValueError, match="aux_coef > 0 and model.aux_head"):
@@ -347,6 +356,7 @@ def test_training_reads_what_acting_read(stage1, tmp_path):
         imitation=dict(episodes=4, dagger_rounds=1, dagger_episodes=4, beta=0.5,
                        collect_workers=2, data_root=str(tmp_path)),
         task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                  goals_per_start=CORRIDOR_GOALS_PER_START,
                   max_steps=30),
         workers=dict(vector_context="sync"))
     module.collect(0)
@@ -425,6 +435,7 @@ def test_resuming_at_a_round_boundary_collects_the_next_round(tmp_path):
             imitation=dict(episodes=3, dagger_rounds=rounds, dagger_episodes=2,
                            epochs_per_round=1, collect_workers=1, data_root=str(tmp_path)),
             task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                      goals_per_start=CORRIDOR_GOALS_PER_START,
                       max_steps=20),
             workers=dict(vector_context="sync"))
 

@@ -226,6 +226,7 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         cfg = self.env_config()
         out = {"scenes": list(cfg.scenes), "episodes_per_scene": cfg.episodes_per_scene,
                "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
+               "goals_per_start": cfg.goals_per_start,
                "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
                "workers": self.il.collect_workers, "seed": self.il.seed,
                "motion": asdict(cfg.motion), "grid": asdict(cfg.grid),

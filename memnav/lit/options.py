@@ -92,6 +92,8 @@ class TaskConfig:
     """Consecutive episodes per house."""
     difficulties: tuple[str, ...] = ("easy", "medium", "hard")
     """Episode bins."""
+    goals_per_start: int = 1
+    """Episodes that share one start (``ImageNavConfig.goals_per_start``)."""
     max_steps: int = 500
     """Episode step limit (a truncation, bootstrapped)."""
     slack_reward: float = -0.01
@@ -110,6 +112,7 @@ class TaskConfig:
         scenes = self.scenes or SceneSplits(train=self.train_scenes).scene_ids("train")
         return ImageNavConfig(scenes=scenes, episodes_per_scene=self.episodes_per_scene,
                               difficulties=tuple(self.difficulties), max_steps=self.max_steps,
+                              goals_per_start=self.goals_per_start,
                               slack_reward=self.slack_reward,
                               progress_reward=self.progress_reward,
                               progress_mode=self.progress_mode,
