@@ -339,10 +339,9 @@ class ImageNavEnv(gym.Env):
         if not self.config.goal_direction_info:
             return {}
         p, grid = self.pose, self._scene.grid
-        gx, gy = self._episode.goal[:2]
-        if grid.to_cell(p.x, p.y) == grid.to_cell(gx, gy):  # on the goal's cell: no direction
-            return {"goal_cos": 0.0, "goal_sin": 0.0}  # (its field ties with neighbours there)
         tx, ty = self._follower.target(p.x, p.y)
+        if (tx, ty) == grid.to_world(*grid.to_cell(p.x, p.y)):  # only on the goal's cell
+            return {"goal_cos": 0.0, "goal_sin": 0.0}
         a = math.atan2(ty - p.y, tx - p.x) - p.yaw
         return {"goal_cos": math.cos(a), "goal_sin": math.sin(a)}
 

@@ -39,9 +39,13 @@ class ShortestPathFollower:
         edt = ndimage.distance_transform_edt(grid.island) * grid.res
         speed = np.clip(edt / clearance, 0.1, 1.0)
         phi = np.ones(grid.island.shape)
-        phi[grid.to_cell(*goal)] = -1.0
+        goal_cell = grid.to_cell(*goal)
+        phi[goal_cell] = -1.0
         travel = skfmm.travel_time(np.ma.MaskedArray(phi, ~grid.island), speed, dx=grid.res)
         self.field = travel.filled(np.inf)
+        # the zero contour runs around the goal's cell, whose own travel time can tie with or
+        # exceed a neighbour's: pinned to 0, descent ends there (``target``'s contract)
+        self.field[goal_cell] = 0.0
 
     def target(self, x: float, y: float) -> tuple[float, float]:
         """The farthest point, up to ``lookahead`` down the field, in straight view; at least
