@@ -32,6 +32,13 @@ PANO = (4, 16, 16, 3)
 CORRIDOR_GOALS_PER_START = 10
 
 
+def corridor_task(**kw) -> dict:
+    """The corridor house's episodes as an imitation module's ``task`` options (the same
+    stream as ``corridor_config``)."""
+    return dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
+                goals_per_start=CORRIDOR_GOALS_PER_START, **kw)
+
+
 def corridor_config(**kw) -> ImageNavConfig:
     base = dict(scenes=(CORRIDOR,), episodes_per_scene=50, difficulties=("easy",),
                 max_steps=60, camera=CameraConfig(views=4, height=16, width=16),
@@ -209,9 +216,7 @@ def _fit_corridor(tmp_path, shift: int, episodes: int = 12, **il):
         imitation={**dict(episodes=episodes, dagger_rounds=0, epochs_per_round=100,
                           batch_size=6, lr=4e-3, collect_workers=1, data_root=str(tmp_path)),
                    **il},
-        task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
-                  goals_per_start=CORRIDOR_GOALS_PER_START,
-                  max_steps=60),
+        task=corridor_task(max_steps=60),
         workers=dict(vector_context="sync"))
     if shift:
         real = module._batch
@@ -285,9 +290,7 @@ def test_aux_targets_follow_the_stored_poses_and_train(tmp_path):
 
     kw = dict(imitation=dict(episodes=6, dagger_rounds=0, collect_workers=1, aux_coef=1.0,
                              data_root=str(tmp_path)),
-              task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
-                        goals_per_start=CORRIDOR_GOALS_PER_START,
-                        max_steps=30), workers=dict(vector_context="sync"))
+              task=corridor_task(max_steps=30), workers=dict(vector_context="sync"))
     model = dict(backbone="small", size=16, hidden=32, head_hidden=32, augment=False)
     with pytest.raises(ValueError, match="aux_coef > 0 and model.aux_head"):
         ImitationModule(model=model, **kw)
@@ -355,9 +358,7 @@ def test_training_reads_what_acting_read(stage1, tmp_path):
                    view_similarity=True, goal_fusion=True),
         imitation=dict(episodes=4, dagger_rounds=1, dagger_episodes=4, beta=0.5,
                        collect_workers=2, data_root=str(tmp_path)),
-        task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
-                  goals_per_start=CORRIDOR_GOALS_PER_START,
-                  max_steps=30),
+        task=corridor_task(max_steps=30),
         workers=dict(vector_context="sync"))
     module.collect(0)
     module.collect(1)
@@ -434,9 +435,7 @@ def test_resuming_at_a_round_boundary_collects_the_next_round(tmp_path):
             model=dict(backbone="small", size=16, hidden=16, head_hidden=16, augment=False),
             imitation=dict(episodes=3, dagger_rounds=rounds, dagger_episodes=2,
                            epochs_per_round=1, collect_workers=1, data_root=str(tmp_path)),
-            task=dict(scenes=[CORRIDOR], episodes_per_scene=50, difficulties=["easy"],
-                      goals_per_start=CORRIDOR_GOALS_PER_START,
-                      max_steps=20),
+            task=corridor_task(max_steps=20),
             workers=dict(vector_context="sync"))
 
     def trainer(**kw) -> L.Trainer:
