@@ -21,7 +21,6 @@ it lies.
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import math
 import time
@@ -31,15 +30,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from memnav.atomic import write_bytes_atomic
 from memnav.lit.expert_data import ExpertDataset
 from memnav.lit.imitation import goal_vectors
-from memnav.models.encoder import PanoramaEncoder
+from memnav.models.bearing import BearingNet, save_bearing_net
 from memnav.models.reachability import load_reachability_net
-
-PAIR = 16
-"""Features per (current view, goal view) pair."""
-
 
 def open_dataset(path: str | Path) -> ExpertDataset:
     """An expert dataset directory as written (its own meta.json gives the shapes)."""
@@ -83,37 +77,6 @@ def batch(ds: ExpertDataset, f: dict, idx: np.ndarray, r: np.ndarray, rg: np.nda
     goal = np.stack([np.roll(ds.goals[s], -k, 0) for s, k in zip(f["slot"][idx], rg)])
     return (torch.from_numpy(rgb), torch.from_numpy(goal),
             torch.from_numpy(rolled(f["target"][idx], r)))
-
-
-class BearingNet(nn.Module):
-    """Per-view CNN -> (current views, goal views, their pairwise match) -> MLP -> 3."""
-
-    def __init__(self, encoder: PanoramaEncoder, frozen: bool, views: int = 4):
-        super().__init__()
-        self.encoder, self.frozen = encoder, frozen
-        if frozen:
-            encoder.requires_grad_(False).eval()
-        d = encoder.out_dim
-        self.pair = nn.Sequential(nn.Linear(d, PAIR), nn.ReLU())
-        self.mlp = nn.Sequential(nn.Linear(2 * views * d + views * views * PAIR, 512),
-                                 nn.ReLU(), nn.Linear(512, 256), nn.ReLU(), nn.Linear(256, 3))
-
-    def forward(self, rgb: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen):
-            a, g = self.encoder(rgb), self.encoder(goal)  # (B, V, D)
-        return self.head(a, g)
-
-    def head(self, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
-        """The bearing from per-view features ``(B, V, D)`` of both panoramas."""
-        an, gn = (nn.functional.normalize(x, dim=-1) for x in (a, g))
-        pairs = self.pair(an.unsqueeze(2) * gn.unsqueeze(1) * a.shape[-1]).flatten(1)
-        return self.mlp(torch.cat([a.flatten(1), g.flatten(1), pairs], -1))
-
-    def train(self, mode: bool = True) -> "BearingNet":
-        super().train(mode)
-        if self.frozen:
-            self.encoder.eval()
-        return self
 
 
 @torch.no_grad()
@@ -207,7 +170,9 @@ def main() -> None:
                    help="train on this many random round-0 frames (0: all)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path)
-    p.add_argument("--save", type=Path, help="write the trained net's state_dict (atomically)")
+    p.add_argument("--save", type=Path, help="write the trained net (atomically): a "
+                   "policy reads it as model.bearing_checkpoint")
+    p.add_argument("--init", type=Path, help="start from a net saved by --save")
     args = p.parse_args()
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
@@ -217,9 +182,10 @@ def main() -> None:
         keep = np.sort(rng.choice(len(ft["pos"]), args.train_frames, replace=False))
         ft = {k: v[keep] for k, v in ft.items()}
     g = load_reachability_net(args.stage1).g
-    enc = PanoramaEncoder(g.backbone_name, g.norm, aggregation="none", views=4)
-    enc.load_state_dict(g.state_dict())
-    net = BearingNet(enc, args.frozen)
+    net = BearingNet(g.backbone_name, g.norm, views=4, frozen=args.frozen)
+    net.encoder.load_state_dict(g.state_dict())
+    if args.init:  # go on training a saved net
+        net.load_state_dict(torch.load(args.init, weights_only=False)["state_dict"])
     opt = torch.optim.Adam([q for q in net.parameters() if q.requires_grad], lr=args.lr)
     t0 = time.perf_counter()
     get_t, predict = source(net, train, ft)
@@ -250,9 +216,8 @@ def main() -> None:
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
     if args.save:
-        buf = io.BytesIO()
-        torch.save({"state_dict": net.state_dict(), "probe": out, "stage1": args.stage1}, buf)
-        write_bytes_atomic(args.save, buf.getvalue())
+        save_bearing_net(net, args.save, probe=out, stage1=args.stage1,
+                         init=args.init and str(args.init))
 
 
 if __name__ == "__main__":

@@ -24,3 +24,17 @@ def house3():
 @pytest.fixture(scope="session")
 def model3(house3):
     return build_model(house3)
+
+
+@pytest.fixture(scope="session")
+def bearing_ckpt(tmp_path_factory) -> str:
+    """A goal-bearing network file (random weights) as ``scripts/probe_goal_bearing.py``
+    saves one."""
+    import torch
+
+    from memnav.models.bearing import BearingNet, save_bearing_net
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("bearing") / "bearing.pt"
+    save_bearing_net(BearingNet("small", "batch", views=4), path, probe={"test": True})
+    return str(path)

@@ -73,6 +73,12 @@ def check_stage2(class_path: str, init: dict) -> None:
             label = f"{flag}.{key}"
             require_kind(read_checkpoint(agent[key], STAGE1, label), agent[key], (STAGE1,),
                          label)
+    if agent.get("bearing_checkpoint"):
+        from memnav.models.bearing import load_bearing_net
+        try:
+            load_bearing_net(agent["bearing_checkpoint"])
+        except ValueError as e:
+            raise ValueError(f"{flag}.bearing_checkpoint: {e}") from e
     init_ckpt = init.get("init_checkpoint")
     if init_ckpt:
         label = "--model.init_checkpoint"

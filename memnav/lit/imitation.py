@@ -43,7 +43,7 @@ from memnav.lit.dagger import beta_schedule, collect_round
 from memnav.lit.expert_data import EpisodeRecord, ExpertDataset
 from memnav.lit.options import EvalConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
-from memnav.models.agent import AgentConfig, MemoryAgent
+from memnav.models.agent import AgentConfig, MemoryAgent, join_goal_signals
 from memnav.models.memory import NoveltyMemory
 
 
@@ -154,6 +154,8 @@ def weights_hash(module: torch.nn.Module) -> str:
     return h.hexdigest()[:16]
 
 
+OLD_GOALS_PER_START = 10
+"""Episodes per start of the datasets collected before ``goals_per_start`` existed."""
 BUCKET = 8
 """Batches per run of episodes sorted by length (``ImitationModule._batches``)."""
 
@@ -226,12 +228,13 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         cfg = self.env_config()
         out = {"scenes": list(cfg.scenes), "episodes_per_scene": cfg.episodes_per_scene,
                "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
-               "goals_per_start": cfg.goals_per_start,
                "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
                "workers": self.il.collect_workers, "seed": self.il.seed,
                "motion": asdict(cfg.motion), "grid": asdict(cfg.grid),
                # under DDP each rank collects its own share (its scenes and streams)
                "rank": self.global_rank, "world_size": self._world()}
+        if cfg.goals_per_start != OLD_GOALS_PER_START:  # datasets from before the option
+            out["goals_per_start"] = cfg.goals_per_start  # used 10 and keep their key
         files = {s: f for s in cfg.scenes if (f := scene_fingerprint(s))}
         if files:  # procedural houses: their ids say everything (and keep their old key)
             out["scene_fingerprints"] = files
@@ -292,6 +295,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             if key in per[0]:
                 cache[key] = torch.cat([p[key] for p in per])
                 cache["goal_" + key] = torch.stack([p["goal_" + key] for p in per])
+        if "bearing" in per[0]:
+            cache["bearing"] = torch.cat([p["bearing"] for p in per])
         if self.agent.config.memory != "none":
             cache["memory"] = self._replay_memories(eps, offsets, cache["emb"])
         return cache
@@ -300,7 +305,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
     def _encoded(self, rec: EpisodeRecord) -> dict[str, torch.Tensor]:
         """One episode's frozen encodings (computed on first use, kept for the run): stage-1
         embeddings of its frames and goal (``emb``, ``goal_emb``) where the agent has a
-        stage-1 network, per-view features (``feats``, ``goal_feats``) where it caches them."""
+        stage-1 network, per-view features (``feats``, ``goal_feats``) where it caches them,
+        the goal-bearing network's prediction at every frame (``bearing``) where it has one."""
         store = self._encodings
         if rec.n in store:
             return store[rec.n]
@@ -319,6 +325,10 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             else:
                 out["emb"] = agent.reach.embed(frames).cpu()
                 out["goal_emb"] = agent.reach.embed(goal)[0].cpu()
+        if agent.bearing is not None:
+            net = agent.bearing
+            a, g = net.encode(frames), net.encode(goal)
+            out["bearing"] = net.head(a, g.expand(len(a), *g.shape[1:])).cpu()
         agent.train(training)
         store[rec.n] = out
         return out
@@ -483,6 +493,11 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             e_obs[valid] = c["emb"][gv].to(dev)
             e_goal = c["goal_emb"][eps].to(dev)[col]
             score = torch.sigmoid(agent.reach.logits(e_obs, e_goal))
+        bearing = None
+        if "bearing" in c:
+            bearing = torch.zeros(T, B, c["bearing"].shape[1], device=dev)
+            bearing[valid] = c["bearing"][gv].to(dev)
+        score = join_goal_signals(score, bearing)
         shape = feats.new_zeros(1).expand(T, B, 1, 1, 1, 1)  # features given: shapes only
         out = pol(shape, shape, batch["prev_action"], pol.initial_state(B, dev),
                   batch["not_done"], memory, score, features=(feats, goal_feats),

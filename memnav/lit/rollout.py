@@ -46,8 +46,9 @@ class RolloutShape:
     """LSTM (layers, hidden)."""
     memory: tuple[int, int] | None = None
     """Memory (slots, embedding size), None without memory."""
-    goal_score: bool = False
-    """Whether the policy reads R(x_t, goal)."""
+    goal_score: int = 0
+    """Numbers the policy reads of the goal from frozen networks (``PolicyConfig.goal_signals``:
+    1 is R(x_t, goal) alone; 0: none)."""
     aux: int = 0
     """Auxiliary label size (0: none)."""
     features: tuple[int, int] | None = None
@@ -61,7 +62,7 @@ class RolloutShape:
             m = c.memory_config()
             memory = (m.episodic_capacity + m.long_term_capacity, agent.reach.embed_dim)
         return cls(steps, envs, (c.views, c.size, c.size, 3), (p.lstm_layers, p.hidden), memory,
-                   c.goal_reachability, AUX_OUTPUTS if aux else 0,
+                   p.goal_signals, AUX_OUTPUTS if aux else 0,
                    (c.views, agent.policy.encoder.out_dim) if agent.caches_features else None)
 
 
@@ -87,7 +88,8 @@ class RolloutBuffer:
             self.memory = (torch.zeros(t, n, slots, dim, **f32),
                            torch.zeros(t, n, slots, dtype=torch.bool, device=dev),
                            torch.zeros(t, n, slots, dtype=torch.long, device=dev))
-        self.goal_score = torch.zeros(t, n, **f32) if sh.goal_score else None
+        k = sh.goal_score
+        self.goal_score = None if not k else torch.zeros(t, n, *([k] if k > 1 else []), **f32)
         self.aux_target = torch.zeros(t, n, sh.aux, **f32) if sh.aux else None
         self.obs_feats = self.goal_feats = None
         if sh.features is not None:

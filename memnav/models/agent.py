@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from memnav.models.augment import PanoramaAugment
+from memnav.models.bearing import BearingNet, load_bearing_net
 from memnav.models.checkpoints import (IMITATION, STAGE1, STAGE2, kind_of, read_checkpoint,
                                        require_kind)
 from memnav.models.encoder import PanoramaEncoder, check_view_size
@@ -70,6 +71,9 @@ class AgentConfig:
     """Keep the per-view encoder fixed (paper: trained end to end)."""
     stop_bias: float = 0.0
     """Initial STOP logit offset (paper: 0)."""
+    bearing_checkpoint: str | None = None
+    """A goal-bearing network (``scripts/probe_goal_bearing.py --save``) whose frozen
+    prediction of the goal's bearing and distance the policy reads (not in the paper)."""
     aux_head: bool = False
     """A head predicting the shortest path's direction and distance, trained by PPO's
     ``aux_coef`` from privileged labels (not in the paper; the actor never reads it)."""
@@ -94,6 +98,15 @@ class AgentConfig:
                             long_term_capacity=100 if self.memory == "long_term" else 0)
 
 
+def join_goal_signals(score: torch.Tensor | None, bearing: torch.Tensor | None
+                      ) -> torch.Tensor | None:
+    """The policy's ``goal_score`` input: R(x_t, goal) ``(...)``, the bearing network's
+    ``(..., 3)``, or both ``(..., 4)`` with R first; None without either."""
+    if score is None or bearing is None:
+        return score if bearing is None else bearing
+    return torch.cat([score.unsqueeze(-1), bearing], -1)
+
+
 class ActResult(NamedTuple):
     """One act step for a batch of envs (habitat-lab's ``PolicyActionData``, typed)."""
 
@@ -114,7 +127,8 @@ class ActResult(NamedTuple):
     memory: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None
     """(embeddings, valid, kind) the policy attended to."""
     goal_score: torch.Tensor | None
-    """``(N,)`` R(x_t, goal), when the policy reads it."""
+    """``(N,)`` R(x_t, goal) and/or ``(N, 3)`` the goal's bearing, when the policy reads
+    them (``MemoryAgent.goal_score``)."""
     features: tuple[torch.Tensor, torch.Tensor] | None
     """Per-view features of rgb and goal ``(N, V, D)`` when ``caches_features``."""
     attention: torch.Tensor | None
@@ -156,13 +170,16 @@ class MemoryAgent(nn.Module):
     """
 
     def __init__(self, config: AgentConfig, reach: ReachabilityNet | None = None,
-                 encoder_norm: str | None = None):
+                 encoder_norm: str | None = None, bearing: BearingNet | None = None):
         super().__init__()
         self.config = c = config
-        self.reach = None
+        self.reach = self.bearing = None
         if c.needs_reachability:
             reach = reach if reach is not None else load_reachability_net(c.reachability_checkpoint)
             self.reach = reach.eval().requires_grad_(False)
+        if c.bearing_checkpoint:
+            bearing = bearing if bearing is not None else load_bearing_net(c.bearing_checkpoint)
+            self.bearing = bearing.eval().requires_grad_(False)
         g, norm = None, encoder_norm or "group"
         if c.encoder_checkpoint and encoder_norm is None:
             g = load_reachability_net(c.encoder_checkpoint).g
@@ -175,6 +192,7 @@ class MemoryAgent(nn.Module):
             memory=c.memory != "none",
             memory_dim=self.reach.embed_dim if self.reach is not None else 512,
             stop_bias=c.stop_bias, goal_score=c.goal_reachability,
+            goal_bearing=self.bearing is not None,
             aux_outputs=AUX_OUTPUTS if c.aux_head else 0, freeze_encoder=c.freeze_encoder,
             view_similarity=c.view_similarity, goal_fusion=c.goal_fusion,
             head_hidden=c.head_hidden))
@@ -203,25 +221,30 @@ class MemoryAgent(nn.Module):
         known = {f.name for f in fields(AgentConfig)}
         config = AgentConfig(**{k: v for k, v in dict(model).items() if k in known})
         weights = {k.removeprefix("agent."): v for k, v in sd.items() if k.startswith("agent.")}
-        reach = None
+        reach = bearing = None
         extra = ckpt.get("memnav", {})
         if config.needs_reachability and extra.get("reachability_net"):
             reach = ReachabilityNet(**extra["reachability_net"])
-        agent = cls(config, reach, encoder_norm=extra.get("encoder_norm"))
+        if config.bearing_checkpoint and extra.get("bearing_net"):
+            bearing = BearingNet(**extra["bearing_net"])
+        agent = cls(config, reach, encoder_norm=extra.get("encoder_norm"), bearing=bearing)
         agent.load_state_dict(weights)
         return agent.to(map_location).eval()
 
     def checkpoint_extras(self) -> dict:
         """What ``from_checkpoint`` reads from a checkpoint's ``memnav`` entry besides the
-        weights: the stage-1 network's architecture and the policy encoder's norm."""
-        reach = self.reach
+        weights: the stage-1 and goal-bearing networks' architectures and the policy
+        encoder's norm."""
+        reach, bearing = self.reach, self.bearing
         return {"reachability_net": None if reach is None else dict(reach.args),
+                "bearing_net": None if bearing is None else dict(bearing.args),
                 "encoder_norm": self.policy.config.norm}
 
     def train(self, mode: bool = True) -> "MemoryAgent":
         super().train(mode)
-        if self.reach is not None:
-            self.reach.eval()  # frozen: its BatchNorm keeps the stage-1 statistics
+        for frozen in (self.reach, self.bearing):
+            if frozen is not None:
+                frozen.eval()  # its BatchNorm keeps the statistics it was trained with
         return self
 
     # ------------------------------------------------------------------ acting state
@@ -247,7 +270,8 @@ class MemoryAgent(nn.Module):
         # computed once (valid where nothing augments the goal and the encoder is in eval
         # mode: acting with ``caches_features``, and evaluation)
         caches = GoalCaches(GoalCache(self.policy.encode_views),
-                            None if self.reach is None else GoalCache(self.reach.embed))
+                            None if self.reach is None else GoalCache(self.reach.embed),
+                            None if self.bearing is None else GoalCache(self.bearing.encode))
         return AgentState(self.policy.initial_state(n, dev),
                           torch.full((n,), self.policy.config.num_actions, device=dev),
                           torch.zeros(n, device=dev), [None] * n, memory, caches)
@@ -324,17 +348,23 @@ class MemoryAgent(nn.Module):
         return self._augmented(rgb), self._augmented(goal), None
 
     def goal_score(self, rgb: torch.Tensor, goal: torch.Tensor,
-                   cache: GoalCache | None = None, embedding: torch.Tensor | None = None
+                   caches: GoalCaches | None = None, embedding: torch.Tensor | None = None
                    ) -> torch.Tensor | None:
-        """R(x_t, goal) of uint8 panoramas from the frozen stage-1 network (un-augmented, so
-        acting and updating see the same value; ``embedding``: g(rgb) already computed);
-        None unless ``goal_reachability``."""
-        if not self.config.goal_reachability:
-            return None
+        """What the policy reads of the goal from frozen networks, for uint8 panoramas
+        (un-augmented, so acting and updating see the same values; ``caches``: the goal's
+        encodings, ``embedding``: g(rgb) already computed): R(x_t, goal) ``(N,)`` of the
+        stage-1 network with ``goal_reachability``, the bearing network's ``(N, 3)`` with
+        ``bearing_checkpoint``, both ``(N, 4)`` (``join_goal_signals``); else None."""
+        score = bearing = None
         with torch.no_grad():
-            e_goal = self.reach.embed(goal) if cache is None else cache(goal)
-            e_obs = self.reach.embed(rgb) if embedding is None else embedding
-            return torch.sigmoid(self.reach.logits(e_obs, e_goal))
+            if self.config.goal_reachability:
+                e_goal = self.reach.embed(goal) if caches is None else caches.embedding(goal)
+                e_obs = self.reach.embed(rgb) if embedding is None else embedding
+                score = torch.sigmoid(self.reach.logits(e_obs, e_goal))
+            if self.bearing is not None:
+                g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
+                bearing = self.bearing.head(self.bearing.encode(rgb), g)
+        return join_goal_signals(score, bearing)
 
     def _uses_cached_features(self) -> bool:
         """Features from the goal caches: in training with ``caches_features``; in eval mode
@@ -348,7 +378,7 @@ class MemoryAgent(nn.Module):
         rgb, goal = obs["rgb"].to(self.device), obs["goal"].to(self.device)
         memory = None if s.memory is None else s.memory.contents()
         feats, emb = self._encode(s, rgb) if self.reach is not None else (None, None)
-        score = self.goal_score(rgb, goal, s.goal_caches.embedding, emb)
+        score = self.goal_score(rgb, goal, s.goal_caches, emb)
         if feats is not None:  # un-augmented features of g, computed with the embedding
             return memory, score, rgb, goal, (feats, s.goal_caches.features(goal))
         caches = s.goal_caches if self._uses_cached_features() else None

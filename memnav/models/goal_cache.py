@@ -47,3 +47,5 @@ class GoalCaches(NamedTuple):
     """Per-view features from the policy's encoder."""
     embedding: GoalCache | None
     """Stage-1 embeddings g(goal) (None without a stage-1 network)."""
+    bearing: GoalCache | None = None
+    """The goal-bearing network's per-view features (None without one)."""

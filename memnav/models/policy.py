@@ -46,6 +46,11 @@ class PolicyConfig:
     """Also read R(x_t, goal), the frozen stage-1 reachability of the goal from the current
     observation, in the LSTM input and the heads (not in the paper: an "am I there?" cue for
     short CPU budgets, where the policy cannot learn that comparison from reward in time)."""
+    goal_bearing: bool = False
+    """Also read a frozen goal-bearing network's prediction of where the goal lies (cos and
+    sin of its bearing, distance / 3 m; ``memnav.models.bearing``), after R(x_t, goal) in the
+    same input (not in the paper: stage 1's features hold little of the goal's direction).
+    """
     view_similarity: bool = False
     """Also read the cosine similarities of every current view's features with every goal
     view's (``views**2`` numbers), in the LSTM input and the heads (not in the paper: which
@@ -65,6 +70,12 @@ class PolicyConfig:
     attention_layers: int = 4
     heads: int = 4
     d_model: int = 256
+
+
+    @property
+    def goal_signals(self) -> int:
+        """Numbers in the ``goal_score`` input: R(x_t, goal), then the bearing network's 3."""
+        return int(self.goal_score) + 3 * int(self.goal_bearing)
 
 
 PAIR_FEATURES = 16
@@ -116,7 +127,7 @@ class ActorCritic(nn.Module):
         d = self.encoder.out_dim
         self.obs_fc = nn.Sequential(nn.Linear(c.views * d, c.hidden), nn.ReLU())
         self.prev_action = nn.Embedding(c.num_actions + 1, c.action_embed)  # +1: "no action"
-        score = int(c.goal_score) + (c.views ** 2 if c.view_similarity else 0)
+        score = c.goal_signals + (c.views ** 2 if c.view_similarity else 0)
         fusion = 0
         if c.goal_fusion:
             self.goal_fc = nn.Sequential(nn.Linear(c.views * d, c.hidden), nn.ReLU())
@@ -182,7 +193,9 @@ class ActorCritic(nn.Module):
             not_done: ``([T,] B)`` float, 0 where an episode starts (resets the LSTM).
             memory: optional (embeddings ``([T,] B, S, M)``, valid ``([T,] B, S)``,
                 kind ``([T,] B, S)``) as stored at act time.
-            goal_score: ``([T,] B)`` R(x_t, goal) in [0, 1] (policies with ``goal_score``).
+            goal_score: ``([T,] B)`` R(x_t, goal) in [0, 1] (policies with ``goal_score``),
+                or ``([T,] B, K)`` with ``K = config.goal_signals`` (R first, if read, then
+                the goal-bearing network's outputs).
             return_joint: also return the heads' input ``([T,] B, J)`` (for ``aux``).
             features: optional per-view features of ``rgb`` and ``goal`` (``encode_views``),
                 each ``([T,] B, V, D)``, used instead of encoding them again (a frozen
@@ -191,8 +204,10 @@ class ActorCritic(nn.Module):
         ``([T,] B, S)`` or None (and the heads' input if ``return_joint``).
         """
         seq = rgb.dim() == 6
-        if self.config.goal_score and goal_score is None:
-            raise ValueError("this policy reads R(x_t, goal): pass goal_score")
+        k = self.config.goal_signals
+        if k and goal_score is None:
+            raise ValueError("this policy reads R(x_t, goal) or the goal's bearing: pass "
+                             "goal_score")
         if not seq:
             rgb, goal, prev_action, not_done = (x.unsqueeze(0) for x in (rgb, goal, prev_action,
                                                                           not_done))
@@ -210,7 +225,7 @@ class ActorCritic(nn.Module):
             feats, goal_feats = (f.flatten(0, 1) for f in features)
         w_in, w_goal = self.obs_fc(feats.flatten(1)), goal_feats.sum(1)
         parts = [w_in, self.prev_action(prev_action.flatten())]
-        score = [] if not self.config.goal_score else [goal_score.reshape(t * b, 1).float()]
+        score = [] if not k else [goal_score.reshape(t * b, k).float()]
         if self.config.view_similarity or self.config.goal_fusion:
             a, g = (nn.functional.normalize(f, dim=-1) for f in (feats, goal_feats))
         if self.config.view_similarity:

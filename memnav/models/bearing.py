@@ -1,0 +1,97 @@
+"""A goal-bearing network: where the goal lies, from a panorama and the goal's panorama.
+
+Not in the paper. A siamese per-view CNN and a learned match of every current view with
+every goal view regress the goal's straight-line bearing relative to the heading (cos, sin)
+and its distance / 3 m (``memnav.lit.imitation.goal_vectors``' labels). It is trained on
+expert frames by ``scripts/probe_goal_bearing.py`` (``--save``); a policy can read its frozen
+prediction (``AgentConfig.bearing_checkpoint``), as it reads stage 1's R(x_t, goal).
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from memnav.atomic import write_bytes_atomic
+from memnav.models.encoder import PanoramaEncoder
+
+PAIR = 16
+"""Features per (current view, goal view) pair."""
+OUTPUTS = 3
+"""cos and sin of the goal's bearing, distance / 3 m."""
+
+
+class BearingNet(nn.Module):
+    """Per-view CNN -> (current views, goal views, their pairwise match) -> MLP -> 3.
+
+    Args:
+        backbone, norm: the per-view encoder's (``PanoramaEncoder``).
+        views: views per panorama.
+        frozen: keep the encoder fixed (only the head trains).
+    """
+
+    def __init__(self, backbone: str = "small", norm: str = "batch", views: int = 4,
+                 frozen: bool = False):
+        super().__init__()
+        self.args = {"backbone": backbone, "norm": norm, "views": views}
+        self.encoder = PanoramaEncoder(backbone, norm, aggregation="none", views=views)
+        self.frozen = frozen
+        if frozen:
+            self.encoder.requires_grad_(False).eval()
+        d = self.encoder.out_dim
+        self.pair = nn.Sequential(nn.Linear(d, PAIR), nn.ReLU())
+        self.mlp = nn.Sequential(nn.Linear(2 * views * d + views * views * PAIR, 512),
+                                 nn.ReLU(), nn.Linear(512, 256), nn.ReLU(),
+                                 nn.Linear(256, OUTPUTS))
+
+    def forward(self, rgb: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """``(B, 3)`` from panoramas ``(B, V, ...)`` (uint8 or float, ``PanoramaEncoder``)."""
+        return self.head(self.encode(rgb), self.encode(goal))
+
+    def encode(self, pano: torch.Tensor) -> torch.Tensor:
+        """Per-view features ``(B, V, D)`` (no gradient into a frozen encoder)."""
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen):
+            return self.encoder(pano)
+
+    def head(self, a: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        """The prediction from per-view features ``(B, V, D)`` of both panoramas."""
+        an, gn = (nn.functional.normalize(x, dim=-1) for x in (a, g))
+        # unit vectors' products are ~1/D per entry: scaled by D, the FC sees O(1) inputs
+        pairs = self.pair(an.unsqueeze(2) * gn.unsqueeze(1) * a.shape[-1]).flatten(1)
+        return self.mlp(torch.cat([a.flatten(1), g.flatten(1), pairs], -1))
+
+    def train(self, mode: bool = True) -> "BearingNet":
+        super().train(mode)
+        if self.frozen:
+            self.encoder.eval()
+        return self
+
+
+def save_bearing_net(net: BearingNet, path: str | Path, **info) -> None:
+    """Writes ``net`` (and ``info``, e.g. how it was trained) atomically, for
+    ``load_bearing_net``."""
+    buf = io.BytesIO()
+    torch.save({"state_dict": net.state_dict(), "args": dict(net.args), **info}, buf)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def load_bearing_net(path: str | Path, map_location="cpu") -> BearingNet:
+    """The network a ``save_bearing_net`` file (``scripts/probe_goal_bearing.py --save``)
+    holds, frozen, in eval mode."""
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    except (OSError, RuntimeError) as e:
+        raise ValueError(f"bearing_checkpoint {path}: cannot be read ({e})") from e
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt or "args" not in ckpt:
+        raise ValueError(f"bearing_checkpoint {path}: expected a goal-bearing network saved by "
+                         f"scripts/probe_goal_bearing.py --save (keys 'state_dict', 'args')")
+    net = BearingNet(**ckpt["args"])
+    try:
+        net.load_state_dict(ckpt["state_dict"])
+    except RuntimeError as e:
+        raise ValueError(f"bearing_checkpoint {path}: weights do not fit {ckpt['args']} "
+                         f"({e})") from e
+    return net.requires_grad_(False).eval()
