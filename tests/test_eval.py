@@ -173,6 +173,35 @@ def test_pictures_from_results(tmp_path, blind_env):
         best_and_worst(results, tmp_path / "x.png", scene_id="house_999999")
 
 
+def test_bearing_agent_turns_toward_the_predicted_bearing_and_stops_near():
+    """Each prediction (cos, sin, distance / 3) maps to the action that closes on it, and the
+    goal's panorama is encoded once per episode."""
+    import torch
+
+    from memnav.envs.motion import Action
+    from memnav.eval.agents import BearingAgent
+    from memnav.models.bearing import BearingNet
+
+    net = BearingNet("small", "batch", views=4)
+    encoded, pred = [], torch.zeros(1, 3)
+    net.encode = lambda pano: encoded.append(len(pano)) or torch.zeros(len(pano), 4, 8)
+    net.head = lambda a, g: pred
+    agent = BearingAgent(net, stop_distance=1.0, turn_threshold=15.0)
+    obs = {"rgb": np.zeros((4, 8, 8, 3), np.uint8), "goal": np.zeros((4, 8, 8, 3), np.uint8)}
+    cases = [(30.0, 3.0, Action.TURN_LEFT), (-30.0, 3.0, Action.TURN_RIGHT),
+             (10.0, 3.0, Action.MOVE_FORWARD), (-170.0, 3.0, Action.TURN_RIGHT),
+             (90.0, 0.9, Action.STOP)]
+    agent.reset(None, obs, {})
+    for deg, metres, want in cases:
+        a = math.radians(deg)
+        pred[:] = torch.tensor([[math.cos(a), math.sin(a), metres / 3]])
+        assert agent.act(None, obs, {}) == want, (deg, metres)
+    assert encoded == [1] + [1] * len(cases)  # the goal once, then one panorama a step
+    agent.reset(None, obs, {})  # a new episode: its goal is encoded again
+    agent.act(None, obs, {})
+    assert len(encoded) == 1 + len(cases) + 2
+
+
 def test_random_agent_action_frequencies():
     p = RandomAgent(stop_prob=0.1, forward_prob=0.6).p
     assert p == pytest.approx([0.1, 0.6, 0.15, 0.15])
@@ -238,3 +267,19 @@ def test_oracle_cli_writes_its_json(tmp_path):
     assert r["success"] == 1.0 and r["spl"] >= 0.9
     assert proc.stdout.startswith("oracle over 4 episodes: success 1.000, SPL ")
     assert proc.stdout.rstrip().endswith(f"-> {out}")
+
+
+def test_baselines_cli_runs_the_bearing_walker(tmp_path, bearing_ckpt):
+    """``baselines --methods bearing`` acts on rendered panoramas through the saved network
+    and writes its episodes; without ``--bearing-checkpoint`` it says what is missing."""
+    args = [sys.executable, "-m", "memnav.eval", "baselines", "--methods", "bearing",
+            "--split", "val", "--scenes", "1", "--episodes-per-scene", "2", "--difficulties",
+            "easy", "--size", "16", "--max-steps", "6", "--out", str(tmp_path)]
+    proc = subprocess.run(args + ["--bearing-checkpoint", bearing_ckpt], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = json.loads((tmp_path / "bearing" / "episodes.json").read_text())
+    assert data["method"] == "bearing" and len(data["episodes"]) == 2
+    assert all(1 <= e["episode_length"] <= 6 for e in data["episodes"])
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0 and "--bearing-checkpoint" in proc.stderr

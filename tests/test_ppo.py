@@ -176,7 +176,7 @@ def test_policy_agent_caching_the_goal_acts_as_without(stage1_ckpt):
     cached = PolicyAgent(m.agent, greedy=False, seed=1)
     reference = PerStepAgent(m.agent, greedy=False, seed=1)
     encoded = []  # goals each cache was asked to compute
-    for cache in cached.acting.goal_caches:
+    for cache in filter(None, cached.acting.goal_caches):  # those this agent has
         cache.fn = lambda goal, fn=cache.fn: encoded.append(len(goal)) or fn(goal)
     env = ImageNavEnv(eval_config("test", num_scenes=1, episodes_per_scene=2,
                                   difficulties=("easy",), max_steps=4,

@@ -2,7 +2,9 @@
 
 * ``baselines``: random, forward-only, oracle and SPTM on a split's episodes (the same
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
-  ``table.md`` and ``summary.json`` under ``--out``.
+  ``table.md`` and ``summary.json`` under ``--out``. ``--methods bearing
+  --bearing-checkpoint NET.pt`` adds the walker steered by a goal-bearing network (not in
+  the paper; ``memnav.eval.agents.BearingAgent``).
 * ``table``: one paper-style table from several ``episodes.json`` (``NAME=PATH``).
 * ``pictures``: best/worst trajectories and memory positions from an ``episodes.json``.
 * ``video``: an mp4 of one episode of a trained policy (or a baseline).
@@ -28,6 +30,8 @@ from memnav.atomic import write_json_atomic
 from memnav.cli_errors import one_line_errors
 
 BASELINES = ("random", "forward", "oracle", "sptm")
+METHODS = BASELINES + ("bearing",)
+"""What ``baselines`` runs: the paper's baselines (by default) and the bearing walker."""
 
 
 def _env_args(p: argparse.ArgumentParser) -> None:
@@ -71,6 +75,15 @@ def _agent(name: str, args):
         return ForwardAgent(args.forward_steps)
     if name == "oracle":
         return OracleAgent()
+    if name == "bearing":
+        if not args.bearing_checkpoint:
+            raise SystemExit("bearing needs --bearing-checkpoint (scripts/probe_goal_bearing.py "
+                             "--save makes one)")
+        from memnav.eval.agents import BearingAgent
+        from memnav.models.bearing import load_bearing_net
+
+        return BearingAgent(load_bearing_net(args.bearing_checkpoint),
+                            args.bearing_stop_distance, args.bearing_turn_threshold)
     from memnav.eval.sptm import SPTMAgent, SPTMConfig
 
     cfg = SPTMConfig(explore_steps=args.sptm_explore_steps, subsample=args.sptm_subsample,
@@ -86,7 +99,7 @@ def baselines(args) -> dict:
     out = Path(args.out)
     tables, summary = {}, {}
     for name in args.methods:
-        env = _env(args, render=name == "sptm")  # the others never look at pixels
+        env = _env(args, render=name in ("sptm", "bearing"))  # the others never look
         n = len(env.config.scenes) * env.config.episodes_per_scene
         try:
             results = run_episodes(_agent(name, args), env, n, seed=args.seed)
@@ -216,12 +229,18 @@ def main(argv: list[str] | None = None) -> None:
     sub = p.add_subparsers(dest="which", required=True)
     b = sub.add_parser("baselines", help="random / forward / oracle / SPTM on a split")
     _env_args(b)
-    b.add_argument("--methods", nargs="+", default=list(BASELINES), choices=BASELINES)
+    b.add_argument("--methods", nargs="+", default=list(BASELINES), choices=METHODS)
     b.add_argument("--out", default="runs/eval/baselines")
     b.add_argument("--forward-steps", type=int, default=10, help="forward-only: steps before STOP")
     b.add_argument("--reachability-checkpoint", default=None, help="stage-1 checkpoint (SPTM)")
     b.add_argument("--sptm-explore-steps", type=int, default=2000, help="paper: 10000")
     b.add_argument("--sptm-subsample", type=int, default=5, help="paper: 1")
+    b.add_argument("--bearing-checkpoint", default=None,
+                   help="goal-bearing network (scripts/probe_goal_bearing.py --save)")
+    b.add_argument("--bearing-stop-distance", type=float, default=1.0,
+                   help="bearing: STOP under this predicted distance (m)")
+    b.add_argument("--bearing-turn-threshold", type=float, default=15.0,
+                   help="bearing: turn, not walk, beyond this predicted bearing (degrees)")
     t = sub.add_parser("table", help="one table from several episodes.json")
     t.add_argument("--episodes", nargs="+", required=True, metavar="NAME=PATH",
                    help="one row per NAME; a NAME given more than once pools its files' "

@@ -3,11 +3,13 @@
 *random*: uniform over the four actions (STOP included), as the paper's random baseline.
 *forward*: MOVE_FORWARD ``stop_after`` times, then STOP (blind straight-line walker).
 *oracle*: the shortest-path follower with privileged access to the geodesic field — the
-upper bound. *policy*: a trained ``ActorCritic`` (with its frozen reachability network and
+upper bound. *bearing* (not in the paper): steered by a goal-bearing network's prediction. *policy*: a trained ``ActorCritic`` (with its frozen reachability network and
 memories when it has them), greedy or sampled. SPTM lives in ``memnav.eval.sptm``.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import torch
@@ -15,6 +17,7 @@ import torch
 from memnav.envs.motion import Action
 from memnav.envs.oracle import follower_for
 from memnav.models.agent import MemoryAgent
+from memnav.models.bearing import BearingNet
 
 
 class RandomAgent:
@@ -70,6 +73,42 @@ class OracleAgent:
 
     def act(self, env, obs, info) -> int:
         return int(self.follower.act(env.pose))
+
+
+class BearingAgent:
+    """Turns toward where a goal-bearing network says the goal lies, walks when facing it,
+    and STOPs where the predicted distance is under ``stop_distance`` (not in the paper: what
+    the network alone gives, without a learned policy; it does not avoid obstacles).
+
+    Args:
+        net: a ``BearingNet`` (``memnav.models.bearing.load_bearing_net``).
+        stop_distance: metres of predicted distance under which it stops.
+        turn_threshold: degrees of predicted bearing beyond which it turns (not walks).
+    """
+
+    name = "bearing"
+
+    def __init__(self, net: BearingNet, stop_distance: float = 1.0,
+                 turn_threshold: float = 15.0):
+        self.net, self.stop_distance, self.turn_threshold = net.eval(), stop_distance, \
+            turn_threshold
+        self.goal_features: torch.Tensor | None = None
+
+    def reset(self, env, obs, info) -> None:
+        self.goal_features = None  # the goal's features, once per episode
+
+    @torch.no_grad()
+    def act(self, env, obs, info) -> int:
+        rgb, goal = (torch.as_tensor(obs[k])[None] for k in ("rgb", "goal"))
+        if self.goal_features is None:
+            self.goal_features = self.net.encode(goal)
+        cos, sin, dist = self.net.head(self.net.encode(rgb), self.goal_features)[0].tolist()
+        if 3.0 * dist < self.stop_distance:
+            return int(Action.STOP)
+        bearing = math.degrees(math.atan2(sin, cos))  # > 0: to the left (counter-clockwise)
+        if abs(bearing) > self.turn_threshold:
+            return int(Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT)
+        return int(Action.MOVE_FORWARD)
 
 
 class PolicyAgent:
