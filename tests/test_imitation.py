@@ -421,6 +421,8 @@ def test_imitation_and_finetuning_configs_parse_and_agree():
             runs[f"il_{base}_{v}"] = ["--config", f"configs/il/{base}.yaml", *var]
             runs[f"ft_{base}_{v}"] = ["--config", f"configs/ppo/{base}.yaml", *var,
                                       "--config", f"configs/il/finetune_{base}.yaml"]
+    runs["il_cpu_bearing"] = [*runs["il_cpu_rl_baseline"], "--config",
+                              "configs/il/bearing_cpu.yaml"]
     runs["main_il"] = ["--config", str(DEFAULT_IL_CONFIG)]
     runs["main_ft"] = ["--config", str(DEFAULT_PPO_CONFIG)]
     proc = subprocess.run([sys.executable, "-c", _PRINT, json.dumps(runs)], cwd=ROOT,
@@ -434,6 +436,9 @@ def test_imitation_and_finetuning_configs_parse_and_agree():
     assert out["il_paper_ep_memory"]["model"]["init_args"]["imitation"]["episodes"] >= 72 * 200
     assert agent("il_paper_lt_memory")["backbone"] == "resnet18"
     assert agent("main_il") == agent("main_ft")
+    bearing = out["il_cpu_bearing"]["model"]["init_args"]
+    assert bearing["model"]["bearing_checkpoint"] and bearing["model"]["memory"] == "none"
+    assert bearing["imitation"]["episodes"] == 10000 and bearing["task"]["train_scenes"] == 240
     for v in ("rl_baseline", "ep_memory"):
         il, ft = agent(f"il_cpu_{v}"), agent(f"ft_cpu_{v}")
         same = ("backbone", "size", "hidden", "head_hidden", "memory", "goal_reachability",
