@@ -44,7 +44,7 @@ def main() -> None:
         low, high = (100 * v for v in r["blind_success_ci"])
         ax.axhspan(low, high, color="grey", alpha=0.25,
                    label=f"best blind walker ({r['blind_walker']}), 95 %")
-    ax.set_xlabel("training frames (thousands): expert, then + each DAgger round")
+    ax.set_xlabel("frames (thousands): expert, + each DAgger round, + PPO env steps")
     ax.set_ylabel("success (%), 95 % Wilson interval")
     ax.set_title(args.title)
     ax.set_ylim(0, None)
