@@ -10,7 +10,13 @@
 # The expert dataset is collected by the first such run (~45 min); the probe trains on its
 # round 0 (collect it first with --model.imitation.dagger_rounds 0, or train the probe on any
 # expert dataset of training houses). Measured: 30.2 % [21.9, 40.0] on 96 val episodes, the
-# best blind walker 9.4 % [5.0, 16.9] (one run; docs/imitation.md).
+# best blind walker 9.4 % [5.0, 16.9] (one run; docs/imitation.md). Then PPO fine-tuning, the
+# agent's options as here (57.3 % val, 58.3 % test after 14 minutes):
+#   python -m memnav.lit fit --config memnav/lit/default_ppo.yaml --model.init_checkpoint IL_LAST.ckpt \
+#     --model.model.reachability_checkpoint STAGE1.ckpt --model.model.encoder_checkpoint STAGE1.ckpt \
+#     --model.model.memory none --model.model.goal_fusion true \
+#     --model.model.bearing_checkpoint runs/bearing/bearing.pt --model.task.train_scenes 240 \
+#     --model.task.episodes_per_scene 5 --trainer.max_time 00:00:14:00
 trainer:
   max_time: "00:01:00:00"
   logger:
