@@ -3,8 +3,9 @@
 *random*: uniform over the four actions (STOP included), as the paper's random baseline.
 *forward*: MOVE_FORWARD ``stop_after`` times, then STOP (blind straight-line walker).
 *oracle*: the shortest-path follower with privileged access to the geodesic field — the
-upper bound. *bearing* (not in the paper): steered by a goal-bearing network's prediction. *policy*: a trained ``ActorCritic`` (with its frozen reachability network and
-memories when it has them), greedy or sampled. SPTM lives in ``memnav.eval.sptm``.
+upper bound. *bearing* (not in the paper): steered by a goal-bearing network's prediction.
+*policy*: a trained ``ActorCritic`` (with its frozen reachability network and memories when
+it has them), greedy or sampled. SPTM lives in ``memnav.eval.sptm``.
 """
 
 from __future__ import annotations
@@ -90,8 +91,8 @@ class BearingAgent:
 
     def __init__(self, net: BearingNet, stop_distance: float = 1.0,
                  turn_threshold: float = 15.0):
-        self.net, self.stop_distance, self.turn_threshold = net.eval(), stop_distance, \
-            turn_threshold
+        self.net = net.eval()
+        self.stop_distance, self.turn_threshold = stop_distance, turn_threshold
         self.goal_features: torch.Tensor | None = None
 
     def reset(self, env, obs, info) -> None:
@@ -102,7 +103,7 @@ class BearingAgent:
         rgb, goal = (torch.as_tensor(obs[k])[None] for k in ("rgb", "goal"))
         if self.goal_features is None:
             self.goal_features = self.net.encode(goal)
-        cos, sin, dist = self.net.head(self.net.encode(rgb), self.goal_features)[0].tolist()
+        cos, sin, dist = self.net.predict(rgb, self.goal_features)[0].tolist()
         if 3.0 * dist < self.stop_distance:
             return int(Action.STOP)
         bearing = math.degrees(math.atan2(sin, cos))  # > 0: to the left (counter-clockwise)

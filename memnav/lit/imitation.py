@@ -326,9 +326,7 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
                 out["emb"] = agent.reach.embed(frames).cpu()
                 out["goal_emb"] = agent.reach.embed(goal)[0].cpu()
         if agent.bearing is not None:
-            net = agent.bearing
-            a, g = net.encode(frames), net.encode(goal)
-            out["bearing"] = net.head(a, g.expand(len(a), *g.shape[1:])).cpu()
+            out["bearing"] = agent.bearing.predict(frames, agent.bearing.encode(goal)).cpu()
         agent.train(training)
         store[rec.n] = out
         return out

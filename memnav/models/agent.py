@@ -363,7 +363,7 @@ class MemoryAgent(nn.Module):
                 score = torch.sigmoid(self.reach.logits(e_obs, e_goal))
             if self.bearing is not None:
                 g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
-                bearing = self.bearing.head(self.bearing.encode(rgb), g)
+                bearing = self.bearing.predict(rgb, g)
         return join_goal_signals(score, bearing)
 
     def _uses_cached_features(self) -> bool:

@@ -49,7 +49,13 @@ class BearingNet(nn.Module):
 
     def forward(self, rgb: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """``(B, 3)`` from panoramas ``(B, V, ...)`` (uint8 or float, ``PanoramaEncoder``)."""
-        return self.head(self.encode(rgb), self.encode(goal))
+        return self.predict(rgb, self.encode(goal))
+
+    def predict(self, rgb: torch.Tensor, goal_features: torch.Tensor) -> torch.Tensor:
+        """``(B, 3)`` from panoramas ``rgb`` and goal features ``(B or 1, V, D)`` already
+        encoded (``encode``: a goal is fixed for an episode; one row serves every frame)."""
+        a = self.encode(rgb)
+        return self.head(a, goal_features.expand(len(a), *goal_features.shape[1:]))
 
     def encode(self, pano: torch.Tensor) -> torch.Tensor:
         """Per-view features ``(B, V, D)`` (no gradient into a frozen encoder)."""

@@ -71,7 +71,6 @@ class PolicyConfig:
     heads: int = 4
     d_model: int = 256
 
-
     @property
     def goal_signals(self) -> int:
         """Numbers in the ``goal_score`` input: R(x_t, goal), then the bearing network's 3."""
