@@ -3,7 +3,7 @@
 # (configs/ppo/cpu.yaml + configs/ppo/variants/*.yaml), each trained for MINUTES minutes and
 # tested on the same held-out episodes as the baselines, then one table with the baselines
 # beside them.
-#   [RECIPE=paper|cpu|il] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES=8] [SEED=0] [OUT=runs/exp_cpu]
+#   [RECIPE=paper|cpu|il|bearing] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES=8] [SEED=0] [OUT=runs/exp_cpu]
 # RECIPE=paper (default): the variants as configured (paper reward, encoder trained from scratch).
 # RECIPE=cpu: each variant with configs/ppo/recipes/learning_curve_cpu.yaml's options for short
 # CPU budgets (best-progress reward, R(x_t, goal) input, auxiliary direction loss, frozen stage-1
@@ -12,20 +12,33 @@
 # RECIPE=il (not in the paper): each variant is cloned from the shortest-path expert with DAgger
 # (configs/il/cpu.yaml, the frozen stage-1 encoder; the expert's episodes are collected once and
 # reused), then PPO fine-tunes it for MINUTES minutes (configs/il/finetune_cpu.yaml).
+# RECIPE=bearing (not in the paper): the goal-bearing stage first (configs/bearing/cpu.yaml: it
+# collects the expert episodes every variant's imitation then reuses), then RECIPE=il with the
+# bearing network's prediction as a policy input (configs/il/bearing_cpu.yaml,
+# configs/il/finetune_bearing_cpu.yaml; MINUTES=14 as measured).
 set -euo pipefail
-STAGE1=${1:?usage: [RECIPE=paper|cpu] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES] [SEED] [OUT]}
+STAGE1=${1:?usage: [RECIPE=paper|cpu|il|bearing] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES] [SEED] [OUT]}
 MINUTES=${2:-8} SEED=${3:-0} OUT=${4:-runs/exp_cpu}
 PY=${PYTHON:-.venv/bin/python}
+il_extra=()
 case ${RECIPE:-paper} in
   paper) recipe=() ;;
   il) recipe=(--config configs/il/finetune_cpu.yaml --model.model.encoder_checkpoint "$STAGE1") ;;
+  bearing)
+    $PY -m memnav.lit fit --config configs/bearing/cpu.yaml --model.bearing.stage1_checkpoint "$STAGE1" \
+        --seed_everything "$SEED" --trainer.logger.init_args.save_dir "$OUT/seed$SEED"
+    BEARING=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" \
+              "$OUT/seed$SEED/bearing_cpu/version_0/summary.json")
+    il_extra=(--config configs/il/bearing_cpu.yaml --model.model.bearing_checkpoint "$BEARING")
+    recipe=(--config configs/il/finetune_cpu.yaml --config configs/il/finetune_bearing_cpu.yaml
+            --model.model.encoder_checkpoint "$STAGE1" --model.model.bearing_checkpoint "$BEARING") ;;
   cpu) recipe=(--model.task.progress_mode best --model.model.goal_reachability true
                --model.model.aux_head true --model.ppo.aux_coef 1.0
                --model.model.encoder_checkpoint "$STAGE1" --model.model.freeze_encoder true
                --model.model.stop_bias -2.5 --model.task.max_steps 100
                # sampled actions at test time: with STOP's prior at -2.5 an argmax never stops
                --model.evaluation.greedy false) ;;
-  *) echo "RECIPE: expected 'paper', 'cpu' or 'il', got '$RECIPE'" >&2; exit 2 ;;
+  *) echo "RECIPE: expected 'paper', 'cpu', 'il' or 'bearing', got '$RECIPE'" >&2; exit 2 ;;
 esac
 # SEED seeds training only: every seed and every method is tested on the same held-out episodes,
 # the stream of TEST_SEED (which also seeds the test's sampled actions).
@@ -37,8 +50,9 @@ for variant in rl_baseline data_aug ep_memory lt_memory; do
           --trainer.logger.init_args.save_dir "$OUT/seed$SEED"
           --trainer.logger.init_args.name "ppo_${variant}_cpu"
           ${recipe[@]+"${recipe[@]}"})  # (bash < 4.4: an empty array is "unbound")
-  if [ "${RECIPE:-paper}" = il ]; then
+  if [ "${RECIPE:-paper}" = il ] || [ "${RECIPE:-paper}" = bearing ]; then
     $PY -m memnav.lit fit --config configs/il/cpu.yaml --config "configs/ppo/variants/$variant.yaml" \
+        ${il_extra[@]+"${il_extra[@]}"} \
         --model.model.augment false --model.model.reachability_checkpoint "$STAGE1" \
         --model.model.encoder_checkpoint "$STAGE1" --seed_everything "$SEED" \
         --trainer.logger.init_args.save_dir "$OUT/seed$SEED" \

@@ -8,6 +8,9 @@
 # under DIR (default runs/paper). DRY_RUN=1 prints the sbatch commands instead of submitting them.
 # RECIPE=il (not in the paper): each variant is first cloned from the shortest-path expert with
 # DAgger (configs/il/paper.yaml), then PPO fine-tunes that checkpoint (configs/il/finetune_paper.yaml).
+# RECIPE=bearing (not in the paper): RECIPE=il after the goal-bearing stage (configs/bearing/paper.yaml,
+# which collects the expert episodes the clones reuse); the clones and their fine-tuning read its
+# last checkpoint's prediction of where the goal lies (model.bearing_checkpoint, goal_fusion).
 set -euo pipefail
 NODES=2 GPUS=8 PARTITION="" TIME="72:00:00" OUT=runs/paper
 while [ $# -gt 0 ]; do
@@ -43,14 +46,21 @@ multi="--config configs/trainer/ddp_multinode.yaml --trainer.num_nodes $NODES --
 stage1=$(submit stage1 "" "$NODES" "$GPUS" \
   "$PY -m memnav.lit fit --config configs/reachability.yaml $multi $(logger reachability)")
 reach_ckpt="$OUT/reachability/main/checkpoints/last.ckpt"
+bearing_after=$stage1 bearing=""
+if [ "${RECIPE:-paper}" = bearing ]; then
+  bearing_after=$(submit bearing "$stage1" "$NODES" "$GPUS" \
+    "$PY -m memnav.lit fit --config configs/bearing/paper.yaml $multi $(logger bearing) \
+     --model.bearing.stage1_checkpoint $reach_ckpt")
+  bearing="--model.model.bearing_checkpoint $OUT/bearing/main/checkpoints/last.ckpt --model.model.goal_fusion true"
+fi
 for variant in rl_baseline data_aug ep_memory lt_memory; do
   ppo="--config configs/ppo/paper.yaml --config configs/ppo/variants/$variant.yaml"
   after=$stage1 init=""
-  if [ "${RECIPE:-paper}" = il ]; then
-    after=$(submit "$variant-il" "$stage1" "$NODES" "$GPUS" \
+  if [ "${RECIPE:-paper}" = il ] || [ "${RECIPE:-paper}" = bearing ]; then
+    after=$(submit "$variant-il" "$bearing_after" "$NODES" "$GPUS" \
       "$PY -m memnav.lit fit --config configs/il/paper.yaml --config configs/ppo/variants/$variant.yaml \
-       $multi $(logger "$variant-il") --model.model.reachability_checkpoint $reach_ckpt")
-    ppo="$ppo --config configs/il/finetune_paper.yaml"
+       $multi $(logger "$variant-il") --model.model.reachability_checkpoint $reach_ckpt $bearing")
+    ppo="$ppo --config configs/il/finetune_paper.yaml $bearing"
     init="--model.init_checkpoint $OUT/$variant-il/main/checkpoints/last.ckpt"
   fi
   fit=$(submit "$variant" "$after" "$NODES" "$GPUS" \

@@ -1,5 +1,8 @@
 """Can a small CNN learn *where the goal is* from a panorama and the goal's panorama?
 
+The goal-bearing stage (``memnav.lit.bearing``, configs/bearing/) is this probe's training as
+a LightningModule; the probe keeps the frozen variant (features cached) and a JSON report.
+
 The imitation clones' first turn is a coin flip between left and right (docs/imitation.md,
 sixth session). This probe asks the question without a policy around it: a siamese network
 (stage 1's per-view CNN, trainable or frozen, and a learned match of every current view
@@ -7,12 +10,7 @@ with every goal view) regresses the goal's straight-line bearing relative to the
 and its distance, from the exact poses an expert dataset stores with its frames
 (``memnav.lit.expert_data``; labels: ``memnav.lit.imitation.goal_vectors``).
 
-Expert frames mostly face the goal, so "ahead" is a strong constant. Rolling the current
-views by ``r`` quarter turns turns the heading by ``-r * 90`` degrees (view ``i`` looks at
-``yaw - i * 90``) and the bearing by ``+r * 90``: every frame is trained and scored at its
-four rolls, which removes that prior (the constant's median error becomes 90 degrees).
-The goal's views are rolled at random too: the goal's own heading says nothing of where
-it lies.
+Frames, labels, the quarter-turn rolls and the scores are ``memnav.lit.bearing_data``'s.
 
     python scripts/probe_goal_bearing.py STAGE1_CKPT --train runs/expert_data/<key> \
         --val <a val-house expert dataset> [--minutes 12] [--frozen] [--json PATH]
@@ -22,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from pathlib import Path
 
@@ -30,53 +27,11 @@ import numpy as np
 import torch
 from torch import nn
 
+from memnav.lit.bearing_data import (BearingScore, batch, frames_of, open_dataset, rolled,
+                                     subset)
 from memnav.lit.expert_data import ExpertDataset
-from memnav.lit.imitation import goal_vectors
 from memnav.models.bearing import BearingNet, save_bearing_net
 from memnav.models.reachability import load_reachability_net
-
-def open_dataset(path: str | Path) -> ExpertDataset:
-    """An expert dataset directory as written (its own meta.json gives the shapes)."""
-    meta = json.loads((Path(path) / "meta.json").read_text())
-    return ExpertDataset(path, tuple(meta["pano"]), meta["max_frames"], meta["max_episodes"],
-                         meta["settings"])
-
-
-def frames_of(ds: ExpertDataset) -> dict[str, np.ndarray]:
-    """Round 0's frame positions, goal slots, labels (cos, sin, dist / 3) and step in episode."""
-    eps = ds.episodes({0: ""})
-    pos = np.concatenate([np.arange(r.start, r.stop) for r in eps])
-    slot = np.concatenate([np.full(r.length, r.goal_slot) for r in eps])
-    step = np.concatenate([np.arange(r.length) for r in eps])
-    goals = np.concatenate([np.repeat([r.goal], r.length, 0) for r in eps])
-    return {"pos": pos, "slot": slot, "step": step,
-            "target": goal_vectors(ds.poses[pos], goals)}
-
-
-def subset(f: dict, n: int, rng: np.random.Generator) -> dict:
-    """Every episode start and random other frames, ``n`` in all (scoring cost)."""
-    starts = np.flatnonzero(f["step"] == 0)
-    rest = np.setdiff1d(np.arange(len(f["pos"])), starts)
-    keep = np.sort(np.concatenate([starts, rng.choice(rest, max(0, min(len(rest),
-                                                                       n - len(starts))),
-                                                      replace=False)]))
-    return {k: v[keep] for k, v in f.items()}
-
-
-def rolled(target: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Labels after rolling the current views by ``r`` quarter turns (bearing + r * 90)."""
-    a = np.arctan2(target[:, 1], target[:, 0]) + r * (math.pi / 2)
-    on = (target[:, 0] == 0) & (target[:, 1] == 0)
-    return np.stack([np.where(on, 0, np.cos(a)), np.where(on, 0, np.sin(a)), target[:, 2]],
-                    -1).astype(np.float32)
-
-
-def batch(ds: ExpertDataset, f: dict, idx: np.ndarray, r: np.ndarray, rg: np.ndarray):
-    """uint8 panoramas (rolled), goal panoramas (rolled) and labels of frames ``idx``."""
-    rgb = np.stack([np.roll(ds.frames[p], -k, 0) for p, k in zip(f["pos"][idx], r)])
-    goal = np.stack([np.roll(ds.goals[s], -k, 0) for s, k in zip(f["slot"][idx], rg)])
-    return (torch.from_numpy(rgb), torch.from_numpy(goal),
-            torch.from_numpy(rolled(f["target"][idx], r)))
 
 
 @torch.no_grad()
@@ -103,12 +58,6 @@ def feature_batch(feats, goals, inverse, f: dict, idx: np.ndarray, r: np.ndarray
     return a, g, torch.from_numpy(rolled(f["target"][idx], r))
 
 
-def angle_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Absolute bearing error in degrees."""
-    d = torch.atan2(pred[:, 1], pred[:, 0]) - torch.atan2(target[:, 1], target[:, 0])
-    return (torch.remainder(d + math.pi, 2 * math.pi) - math.pi).abs() * 180 / math.pi
-
-
 def source(net: BearingNet, ds: ExpertDataset, f: dict):
     """``(get(idx, r, rg) -> (inputs, goal inputs, labels), predict)``: pixels through the
     whole net, or (frozen) cached features through its head."""
@@ -120,38 +69,15 @@ def source(net: BearingNet, ds: ExpertDataset, f: dict):
 
 @torch.no_grad()
 def score(net: BearingNet, get, predict, f: dict, batch_size: int = 128) -> dict:
-    """Every val frame at its four rolls: bearing error where the goal is over 0.5 m away,
-    all frames and episode starts only; at starts with the goal clearly to one side, the
-    share where the sign (left or right) is right; distance error; the constant "ahead"'s
-    error."""
+    """Every val frame at its four rolls (``memnav.lit.bearing_data.BearingScore``)."""
     net.eval()
-    far = f["target"][:, 2] > 0.5 / 3
-    errs, starts, derr, ahead, sides = [], [], [], [], []
+    out = BearingScore()
     for k in range(4):
         for i in range(0, len(f["pos"]), batch_size):
             idx = np.arange(i, min(i + batch_size, len(f["pos"])))
-            r = np.full(len(idx), k)
-            x, xg, t = get(idx, r, np.zeros(len(idx), int))
-            p = predict(x, xg)
-            keep = torch.from_numpy(far[idx])
-            e = angle_error(p, t)
-            errs.append(e[keep])
-            start = keep & torch.from_numpy(f["step"][idx] == 0)
-            starts.append(e[start])
-            # left or right: where the goal is clearly to one side (20-160 degrees off)
-            side = start & (t[:, 1].abs() > math.sin(math.radians(20)))
-            sides.append((p[side, 1].sign() == t[side, 1].sign()).float())
-            ahead.append(angle_error(torch.tensor([[1.0, 0.0, 0.0]]).expand_as(t), t)[keep])
-            derr.append((p[:, 2] - t[:, 2]).abs() * 3)
-    e, s, a = torch.cat(errs), torch.cat(starts), torch.cat(ahead)
-    return {"frames": int(len(f["pos"])), "scored": int(len(e)),
-            "bearing_median_deg": float(e.median()),
-            "within_45_deg": float((e < 45).float().mean()),
-            "start_bearing_median_deg": float(s.median()),
-            "start_within_45_deg": float((s < 45).float().mean()),
-            "start_left_right_correct": float(torch.cat(sides).mean()),
-            "distance_mae_m": float(torch.cat(derr).mean()),
-            "ahead_constant_median_deg": float(a.median())}
+            x, xg, t = get(idx, np.full(len(idx), k), np.zeros(len(idx), int))
+            out.add(predict(x, xg), t, f["step"][idx])
+    return {"frames": int(len(f["pos"])), **out.summary()}
 
 
 def main() -> None:

@@ -346,3 +346,24 @@ def test_a_mistyped_option_is_one_line_naming_its_group(capsys):
     assert line == "error: --model.model: Option 'sizee' is not accepted"
     line = refused(lit_main(), ["fit", "--config", PPO_CPU, "--model.ppo.num_envs", "3"], capsys)
     assert line == "error: --model.ppo: num_envs=3 must be divisible by num_minibatches=2"
+
+
+BEARING_CPU = str(ROOT / "configs/bearing/cpu.yaml")
+
+
+@pytest.mark.parametrize("name, said", [("missing", "no such file"),
+                                        ("stage2", "this is a stage-2 (PPO) checkpoint")])
+def test_a_bad_bearing_stage1_checkpoint_names_the_flag(ckpts, capsys, name, said):
+    path = ckpts.get(name, ckpts["stage1"].with_name("missing.ckpt"))
+    line = refused(lit_main(), ["fit", "--config", BEARING_CPU,
+                                "--model.bearing.stage1_checkpoint", str(path)], capsys)
+    assert f"--model.bearing.stage1_checkpoint {path}: {said}" in line
+    assert "expected a stage-1 (reachability) checkpoint" in line and "Union" not in line
+
+
+def test_a_stage1_checkpoint_given_as_the_bearing_network_is_refused(ckpts, capsys):
+    path = ckpts["stage1"]
+    line = refused(lit_main(), ["fit", "--config", PPO_CPU,
+                                "--model.model.bearing_checkpoint", str(path)], capsys)
+    assert f"--model.model.bearing_checkpoint: bearing_checkpoint {path}" in line
+    assert "expected a goal-bearing network" in line

@@ -257,3 +257,26 @@ def test_paper_cluster_launcher_dry_run(tmp_path):
         assert " test " in test and f"{tmp_path}/{variant}/main/checkpoints/last.ckpt" in test
         for cfg in re.findall(r"--config (\S+)", fit):
             assert (root / cfg).exists(), cfg
+
+
+def test_paper_cluster_launcher_bearing_recipe_dry_run(tmp_path):
+    """RECIPE=bearing: the goal-bearing stage after stage 1, each clone after it and reading
+    its checkpoint, the fine-tuning reading it too."""
+    import os
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    proc = subprocess.run(["bash", "scripts/paper_slurm.sh", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=60, cwd=root,
+                          env=dict(os.environ, DRY_RUN="1", RECIPE="bearing"))
+    assert proc.returncode == 0, proc.stderr
+    jobs = [line for line in proc.stderr.splitlines() if line.startswith("sbatch")]
+    assert len(jobs) == 2 + 4 * 3  # stage 1, the bearing stage, then clone, fit, test
+    bearing = next(j for j in jobs if "--job-name=memnav-bearing " in j)
+    assert "--dependency=afterok:stage1" in bearing and "configs/bearing/paper.yaml" in bearing
+    net = f"--model.model.bearing_checkpoint {tmp_path}/bearing/main/checkpoints/last.ckpt"
+    for variant in ("rl_baseline", "ep_memory"):
+        il = next(j for j in jobs if f"--job-name=memnav-{variant}-il " in j)
+        fit = next(j for j in jobs if f"--job-name=memnav-{variant} " in j)
+        assert "--dependency=afterok:bearing" in il and net in il and net in fit
+        assert f"--dependency=afterok:{variant}-il" in fit

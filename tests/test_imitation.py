@@ -406,13 +406,29 @@ def test_training_reads_what_acting_read(stage1, bearing_ckpt, tmp_path):
     assert compared == cache["offsets"][-1] > 40
 
 
+def _collection(init: dict, group: str) -> dict:
+    """What an imitation (``group`` "imitation", camera from ``model``) or goal-bearing
+    (``group`` "bearing") config collects, and where."""
+    from memnav.lit.expert_data import collection_settings
+    from memnav.lit.options import TaskConfig
+
+    g = init[group]
+    cam = init["model"] if group == "imitation" else g
+    camera = CameraConfig(views=cam["views"], height=cam["size"], width=cam["size"])
+    cfg = TaskConfig(**init["task"]).env_config(camera)
+    return {**collection_settings(cfg, g["collect_workers"], g["seed"]),
+            **{k: g[k] for k in ("episodes", "data_root", "max_frames")}}
+
+
 def test_imitation_and_finetuning_configs_parse_and_agree():
-    """configs/il (CPU and paper scale, each variant) and the main job's embedded imitation
-    and fine-tuning configs parse; a fine-tuning config's agent is its imitation config's."""
+    """configs/il (CPU and paper scale, each variant), configs/bearing and the main job's
+    embedded goal-bearing, imitation and fine-tuning configs parse; a fine-tuning config's
+    agent is its imitation config's; a goal-bearing config collects what its imitation
+    config then reuses."""
     import yaml
     from test_ppo import _PRINT  # prints each config of a batch in one process
 
-    from memnav.lit.cli import DEFAULT_IL_CONFIG, DEFAULT_PPO_CONFIG
+    from memnav.lit.cli import DEFAULT_BEARING_CONFIG, DEFAULT_IL_CONFIG, DEFAULT_PPO_CONFIG
 
     runs = {}
     for base in ("cpu", "paper"):
@@ -423,8 +439,13 @@ def test_imitation_and_finetuning_configs_parse_and_agree():
                                       "--config", f"configs/il/finetune_{base}.yaml"]
     runs["il_cpu_bearing"] = [*runs["il_cpu_rl_baseline"], "--config",
                               "configs/il/bearing_cpu.yaml"]
+    runs["ft_cpu_bearing"] = [*runs["ft_cpu_rl_baseline"], "--config",
+                              "configs/il/finetune_bearing_cpu.yaml"]
     runs["main_il"] = ["--config", str(DEFAULT_IL_CONFIG)]
     runs["main_ft"] = ["--config", str(DEFAULT_PPO_CONFIG)]
+    runs["bearing_cpu"] = ["--config", "configs/bearing/cpu.yaml"]
+    runs["bearing_main"] = ["--config", str(DEFAULT_BEARING_CONFIG)]
+    runs["bearing_paper"] = ["--config", "configs/bearing/paper.yaml"]
     proc = subprocess.run([sys.executable, "-c", _PRINT, json.dumps(runs)], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -432,17 +453,26 @@ def test_imitation_and_finetuning_configs_parse_and_agree():
     agent = lambda key: out[key]["model"]["init_args"]["model"]  # noqa: E731
     for key in out:
         cls = out[key]["model"]["class_path"]
-        assert cls.endswith("ImitationModule" if "il" in key.split("_")[:2] else "PPOModule")
+        kind = key.split("_")[0]
+        assert cls.endswith({"il": "ImitationModule", "bearing": "BearingModule"}.get(
+            kind, "PPOModule") if kind != "main" else ("ImitationModule", "PPOModule")), key
+    init = lambda key: out[key]["model"]["init_args"]  # noqa: E731
+    assert _collection(init("bearing_main"), "bearing") == _collection(init("main_il"),
+                                                                       "imitation")
+    assert _collection(init("bearing_cpu"), "bearing") == _collection(init("il_cpu_bearing"),
+                                                                      "imitation")
+    assert _collection(init("bearing_paper"), "bearing") == _collection(
+        init("il_paper_ep_memory"), "imitation")
     assert out["il_paper_ep_memory"]["model"]["init_args"]["imitation"]["episodes"] >= 72 * 200
     assert agent("il_paper_lt_memory")["backbone"] == "resnet18"
     assert agent("main_il") == agent("main_ft")
     bearing = out["il_cpu_bearing"]["model"]["init_args"]
     assert bearing["model"]["bearing_checkpoint"] and bearing["model"]["memory"] == "none"
     assert bearing["imitation"]["episodes"] == 10000 and bearing["task"]["train_scenes"] == 240
-    for v in ("rl_baseline", "ep_memory"):
+    for v in ("rl_baseline", "ep_memory", "bearing"):
         il, ft = agent(f"il_cpu_{v}"), agent(f"ft_cpu_{v}")
         same = ("backbone", "size", "hidden", "head_hidden", "memory", "goal_reachability",
-                "view_similarity", "freeze_encoder")
+                "view_similarity", "freeze_encoder", "goal_fusion", "bearing_checkpoint")
         assert {k: il[k] for k in same} == {k: ft[k] for k in same}, v
 
 

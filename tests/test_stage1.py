@@ -117,8 +117,9 @@ def test_cpu_config_matches_the_embedded_default():
 
 
 def test_main_job_pipeline_reduced(tmp_path):
-    """Stage 1 -> imitation -> PPO fine-tuning -> held-out check, each cut to seconds: the
-    stages hand their checkpoints on, and the final summary has the check's fields."""
+    """Stage 1 -> goal bearing -> imitation -> PPO fine-tuning -> held-out check, each cut to
+    seconds: the stages hand their checkpoints on, the imitation stage reuses the bearing
+    stage's expert collection, and the final summary has the check's fields."""
     code = f"""
 import json, sys
 from memnav.lit.cli import pipeline
@@ -128,6 +129,13 @@ pipeline(
      "--data.pairs", "40", "--data.size", "32", "--data.batch_size", "16",
      "--trainer.max_epochs", "1", "--trainer.limit_train_batches", "2", "--pictures.n_points", "40",
      "--pictures.references", "2", "--data.cache_dir", runs + "/cache",
+     "--trainer.logger.init_args.save_dir", runs],
+    ["--model.bearing.episodes", "4", "--model.bearing.collect_workers", "2",
+     "--model.bearing.data_root", runs + "/expert", "--model.bearing.size", "32",
+     "--model.bearing.steps_per_epoch", "2", "--model.bearing.batch_size", "4",
+     "--model.bearing.val_scenes", "1", "--model.bearing.val_episodes_per_scene", "2",
+     "--model.bearing.val_frames", "10", "--model.task.train_scenes", "1",
+     "--model.task.max_steps", "20", "--trainer.max_epochs", "1",
      "--trainer.logger.init_args.save_dir", runs],
     ["--model.imitation.episodes", "4", "--model.imitation.dagger_episodes", "2",
      "--model.imitation.epochs_per_round", "1", "--model.imitation.collect_workers", "2",
@@ -144,6 +152,7 @@ pipeline(
                           timeout=600, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "stage 2 (PPO fine-tuning)" in proc.stdout and "held-out check" in proc.stdout
+    assert "4 resumed from disk" in proc.stdout  # round 0: the bearing stage's collection
     il = json.loads((tmp_path / "il_ep_memory_cpu" / "version_0" / "summary.json").read_text())
     assert [p["round"] for p in il["imitation_curve"]] == [0, 1]
     summary = json.loads((tmp_path / "ppo_ep_memory_cpu" / "version_0" / "summary.json").read_text())
@@ -159,3 +168,4 @@ pipeline(
     config = (tmp_path / "ppo_ep_memory_cpu" / "version_0" / "config.yaml").read_text()
     assert "reachability_cpu/version_0/checkpoints/best" in config
     assert "il_ep_memory_cpu/version_0/checkpoints/last.ckpt" in config
+    assert "bearing_cpu/version_0/checkpoints/best" in config

@@ -2,10 +2,11 @@
 
 Configs pick the module by ``class_path`` (``memnav.lit.reachability.ReachabilityModule``
 with ``ReachabilityData`` for stage 1, ``memnav.lit.imitation.ImitationModule`` and
-``memnav.lit.ppo.PPOModule`` for stage 2, which build their own environments). ``fit`` with
-no arguments runs the main job (``pipeline``): stage 1 (``memnav/lit/default.yaml``), the
-imitation stage (``default_il.yaml``), PPO fine-tuning (``default_ppo.yaml``) and the
-held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them.
+``memnav.lit.ppo.PPOModule`` for stage 2, and ``memnav.lit.bearing.BearingModule`` for the
+goal-bearing network, which build their own environments). ``fit`` with no arguments runs
+the main job (``pipeline``): stage 1 (``memnav/lit/default.yaml``), the goal-bearing stage
+(``default_bearing.yaml``), the imitation stage (``default_il.yaml``), PPO fine-tuning
+(``default_ppo.yaml``) and the held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them.
 Configs compose: ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
 
 A bad input — an unknown or mistyped option, a missing or wrong checkpoint, a value a
@@ -37,6 +38,7 @@ DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
 MAIN_JOB_STAGE1 = ("--trainer.max_epochs", "2")
 """The main job's stage 1 is the CPU default cut to 2 epochs (val acc ~0.73 instead of ~0.77),
 which leaves the 20-minute job room for imitation, fine-tuning and the held-out check."""
+DEFAULT_BEARING_CONFIG = Path(__file__).with_name("default_bearing.yaml")
 DEFAULT_IL_CONFIG = Path(__file__).with_name("default_il.yaml")
 DEFAULT_PPO_CONFIG = Path(__file__).with_name("default_ppo.yaml")
 SUBCOMMANDS = ("fit", "validate", "test", "predict")
@@ -214,23 +216,29 @@ class MemnavCLI(LightningCLI):
         parser.set_defaults({"checkpoint.save_last": True})
 
 
-def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str] = (),
-             heldout: dict | None = None) -> tuple[MemnavCLI, MemnavCLI, MemnavCLI]:
+def pipeline(stage1: list[str] = (), bearing: list[str] = (), imitation: list[str] = (),
+             stage2: list[str] = (), heldout: dict | None = None
+             ) -> tuple[MemnavCLI, MemnavCLI, MemnavCLI, MemnavCLI]:
     """The main job at CPU scale: stage 1 (embedded default, ``MAIN_JOB_STAGE1``) trains the
-    reachability network;
-    the imitation stage (not in the paper) clones the shortest-path expert with DAgger into
-    the episodic-memory policy, reading stage 1's best network; PPO fine-tunes it (stage 2);
-    then the held-out check (``memnav.eval.heldout``) scores it against the best blind walker
-    on test-split episodes and adds the result to stage 2's ``summary.json``.
-    ``stage1``/``imitation``/``stage2`` are extra command-line overrides for each stage,
-    ``heldout`` arguments of ``heldout_check``."""
+    reachability network; the goal-bearing stage (not in the paper,
+    ``default_bearing.yaml``) collects the imitation stage's expert episodes and trains, from
+    stage 1's per-view CNN, a network that says where the goal lies; the imitation stage (not
+    in the paper) clones the shortest-path expert with DAgger into the episodic-memory
+    policy, reading stage 1's best network and the bearing network's best; PPO fine-tunes it
+    (stage 2); then the held-out check (``memnav.eval.heldout``) scores it against the best
+    blind walker on test-split episodes and adds the result to stage 2's ``summary.json``.
+    ``stage1``/``bearing``/``imitation``/``stage2`` are extra command-line overrides for each
+    stage, ``heldout`` arguments of ``heldout_check``."""
     from memnav.eval.heldout import describe, heldout_check
     from memnav.models.agent import MemoryAgent
 
     first = main(["fit", "--config", str(DEFAULT_CONFIG), *MAIN_JOB_STAGE1, *stage1])
     best = first.trainer.checkpoint_callback.best_model_path
+    goal = main(["fit", "--config", str(DEFAULT_BEARING_CONFIG),
+                 "--model.bearing.stage1_checkpoint", best, *bearing])
     reach = ["--model.model.reachability_checkpoint", best,
-             "--model.model.encoder_checkpoint", best]
+             "--model.model.encoder_checkpoint", best,
+             "--model.model.bearing_checkpoint", goal.trainer.checkpoint_callback.best_model_path]
     il = main(["fit", "--config", str(DEFAULT_IL_CONFIG), *reach, *imitation])
     il_ckpt = il.trainer.checkpoint_callback.last_model_path
     second = main(["fit", "--config", str(DEFAULT_PPO_CONFIG), *reach,
@@ -242,10 +250,11 @@ def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     write_json_atomic(summary_path, {**summary, **check})
     print(f"\nstage 1 (reachability): {run_dir(first.trainer)}\n"
+          f"goal bearing: {run_dir(goal.trainer)}\n"
           f"imitation (episodic memory, BC + DAgger): {run_dir(il.trainer)}\n"
           f"stage 2 (PPO fine-tuning): {run_dir(second.trainer)}\n{describe(check)}\n"
           f"  summary: {summary_path}")
-    return first, il, second
+    return first, goal, il, second
 
 
 @one_line_errors
@@ -254,7 +263,7 @@ def main(args: list[str] | None = None) -> MemnavCLI:
     line (``memnav.cli_errors``)."""
     argv = list(sys.argv[1:] if args is None else args)
     if argv == ["fit"]:  # no arguments at all: the embedded main job
-        return pipeline()[2]
+        return pipeline()[-1]
     if argv[:1] == ["fit"] and not any(a == "--config" or a.startswith("--config=") for a in argv):
         argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # stage 1's default + overrides
     sys.argv = sys.argv[:1]  # the arguments travel in ``args`` (possibly with the default)

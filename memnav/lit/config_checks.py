@@ -25,6 +25,7 @@ from memnav.models.encoder import check_view_size
 
 STAGE2_MODULES = ("memnav.lit.ppo.PPOModule", "memnav.lit.imitation.ImitationModule")
 STAGE1_DATA = "memnav.lit.reach_data.ReachabilityData"
+BEARING_MODULE = "memnav.lit.bearing.BearingModule"
 
 
 def _as_dict(value: Any) -> dict:
@@ -47,9 +48,25 @@ def check_config(cfg: Any) -> None:
     class_path, init = _class_and_args(cfg.get("model") if hasattr(cfg, "get") else None)
     if class_path in STAGE2_MODULES:
         check_stage2(class_path, init)
+    if class_path == BEARING_MODULE:
+        check_bearing_stage(class_path, init)
     data_path, data = _class_and_args(cfg.get("data") if hasattr(cfg, "get") else None)
     if data_path == STAGE1_DATA and "size" in data:
         check_view_size(data["size"], "--data.size")
+
+
+def check_bearing_stage(class_path: str, init: dict) -> None:
+    """The goal-bearing stage's (``BearingModule``) arguments: its stage-1 checkpoint, its
+    view size, then its option groups."""
+    bearing = _as_dict(init.get("bearing"))
+    flag = "--model.bearing"
+    if "size" in bearing:
+        check_view_size(bearing["size"], f"{flag}.size")
+    if bearing.get("stage1_checkpoint"):
+        label = f"{flag}.stage1_checkpoint"
+        path = bearing["stage1_checkpoint"]
+        require_kind(read_checkpoint(path, STAGE1, label), path, (STAGE1,), label)
+    check_groups(class_path, init)
 
 
 def check_stage2(class_path: str, init: dict) -> None:

@@ -34,13 +34,14 @@ import hashlib
 import json
 import os
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
 
 from memnav.atomic import write_json_atomic
+from memnav.envs.assets.fingerprint import scene_fingerprint
 
 FORMAT_VERSION = 1
 
@@ -82,6 +83,32 @@ def settings_key(settings: dict[str, Any]) -> str:
     """A short stable hash of JSON-able ``settings``."""
     blob = json.dumps(settings, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
+
+
+OLD_GOALS_PER_START = 10
+"""Episodes per start of the datasets collected before ``goals_per_start`` existed."""
+
+
+def collection_settings(cfg, workers: int, seed: int, rank: int = 0,
+                        world_size: int = 1) -> dict[str, Any]:
+    """What decides a collection's episodes (``settings_key`` names its directory): the env
+    config ``cfg`` (an ``ImageNavConfig``: scenes, bins, step limit, camera, motion, grid),
+    the collection's ``workers`` and ``seed``, the DDP ``rank`` and ``world_size`` (each rank
+    collects its own share), and scene files' content (an edited or re-read scan is
+    collected again). The imitation stage and the goal-bearing stage call it with the same
+    values, so one collection serves both."""
+    out = {"scenes": list(cfg.scenes), "episodes_per_scene": cfg.episodes_per_scene,
+           "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
+           "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
+           "workers": workers, "seed": seed,
+           "motion": asdict(cfg.motion), "grid": asdict(cfg.grid),
+           "rank": rank, "world_size": world_size}
+    if cfg.goals_per_start != OLD_GOALS_PER_START:  # datasets from before the option
+        out["goals_per_start"] = cfg.goals_per_start  # used 10 and keep their key
+    files = {s: f for s in cfg.scenes if (f := scene_fingerprint(s))}
+    if files:  # procedural houses: their ids say everything (and keep their old key)
+        out["scene_fingerprints"] = files
+    return out
 
 
 class ExpertDataset:

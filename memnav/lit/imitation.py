@@ -32,7 +32,6 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, IterableDataset
 
-from memnav.envs.assets.fingerprint import scene_fingerprint
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.motion import Action
 from memnav.envs.render import CameraConfig
@@ -40,7 +39,7 @@ from memnav.eval.agents import PolicyAgent
 from memnav.eval.harness import run_episodes
 from memnav.lit.callbacks import RunSummary
 from memnav.lit.dagger import beta_schedule, collect_round
-from memnav.lit.expert_data import EpisodeRecord, ExpertDataset
+from memnav.lit.expert_data import EpisodeRecord, ExpertDataset, collection_settings
 from memnav.lit.options import EvalConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
 from memnav.models.agent import AgentConfig, MemoryAgent, join_goal_signals
@@ -154,8 +153,6 @@ def weights_hash(module: torch.nn.Module) -> str:
     return h.hexdigest()[:16]
 
 
-OLD_GOALS_PER_START = 10
-"""Episodes per start of the datasets collected before ``goals_per_start`` existed."""
 BUCKET = 8
 """Batches per run of episodes sorted by length (``ImitationModule._batches``)."""
 
@@ -223,22 +220,10 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         return self.task.env_config(CameraConfig(views=c.views, height=c.size, width=c.size))
 
     def data_settings(self) -> dict:
-        """What decides the collected episodes (the dataset directory is named by it),
-        scene files' content included (an edited or re-read scan is collected again)."""
-        cfg = self.env_config()
-        out = {"scenes": list(cfg.scenes), "episodes_per_scene": cfg.episodes_per_scene,
-               "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
-               "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
-               "workers": self.il.collect_workers, "seed": self.il.seed,
-               "motion": asdict(cfg.motion), "grid": asdict(cfg.grid),
-               # under DDP each rank collects its own share (its scenes and streams)
-               "rank": self.global_rank, "world_size": self._world()}
-        if cfg.goals_per_start != OLD_GOALS_PER_START:  # datasets from before the option
-            out["goals_per_start"] = cfg.goals_per_start  # used 10 and keep their key
-        files = {s: f for s in cfg.scenes if (f := scene_fingerprint(s))}
-        if files:  # procedural houses: their ids say everything (and keep their old key)
-            out["scene_fingerprints"] = files
-        return out
+        """What decides the collected episodes (``collection_settings``: the dataset
+        directory is named by it)."""
+        return collection_settings(self.env_config(), self.il.collect_workers, self.il.seed,
+                                   self.global_rank, self._world())
 
     def _world(self) -> int:
         return max(1, self.trainer.world_size) if self._trainer is not None else 1

@@ -3,8 +3,9 @@
 Not in the paper. A siamese per-view CNN and a learned match of every current view with
 every goal view regress the goal's straight-line bearing relative to the heading (cos, sin)
 and its distance / 3 m (``memnav.lit.imitation.goal_vectors``' labels). It is trained on
-expert frames by ``scripts/probe_goal_bearing.py`` (``--save``); a policy can read its frozen
-prediction (``AgentConfig.bearing_checkpoint``), as it reads stage 1's R(x_t, goal).
+expert frames by the goal-bearing stage (``memnav.lit.bearing.BearingModule``, configs/bearing/)
+or ``scripts/probe_goal_bearing.py --save``; a policy can read its frozen prediction
+(``AgentConfig.bearing_checkpoint``), as it reads stage 1's R(x_t, goal).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ PAIR = 16
 """Features per (current view, goal view) pair."""
 OUTPUTS = 3
 """cos and sin of the goal's bearing, distance / 3 m."""
+PREFIX = "bearing."
+"""The network's weights in a goal-bearing stage checkpoint (``BearingModule.bearing``)."""
 
 
 class BearingNet(nn.Module):
@@ -85,18 +88,23 @@ def save_bearing_net(net: BearingNet, path: str | Path, **info) -> None:
 
 
 def load_bearing_net(path: str | Path, map_location="cpu") -> BearingNet:
-    """The network a ``save_bearing_net`` file (``scripts/probe_goal_bearing.py --save``)
-    holds, frozen, in eval mode."""
+    """The network a goal-bearing stage checkpoint (``bearing.*`` weights) or a
+    ``save_bearing_net`` file holds, frozen, in eval mode."""
     try:
         ckpt = torch.load(path, map_location=map_location, weights_only=False)
-    except (OSError, RuntimeError) as e:
+    except (OSError, RuntimeError, EOFError) as e:
         raise ValueError(f"bearing_checkpoint {path}: cannot be read ({e})") from e
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt or "args" not in ckpt:
-        raise ValueError(f"bearing_checkpoint {path}: expected a goal-bearing network saved by "
-                         f"scripts/probe_goal_bearing.py --save (keys 'state_dict', 'args')")
+        raise ValueError(f"bearing_checkpoint {path}: expected a goal-bearing network (a "
+                         f"checkpoint of `python -m memnav.lit fit --config "
+                         f"configs/bearing/cpu.yaml`, or a scripts/probe_goal_bearing.py "
+                         f"--save file: keys 'state_dict', 'args')")
+    sd = ckpt["state_dict"]
+    if any(k.startswith(PREFIX) for k in sd):  # the stage's checkpoint: its module's weights
+        sd = {k.removeprefix(PREFIX): v for k, v in sd.items() if k.startswith(PREFIX)}
     net = BearingNet(**ckpt["args"])
     try:
-        net.load_state_dict(ckpt["state_dict"])
+        net.load_state_dict(sd)
     except RuntimeError as e:
         raise ValueError(f"bearing_checkpoint {path}: weights do not fit {ckpt['args']} "
                          f"({e})") from e

@@ -1,8 +1,9 @@
 """Reading memnav's checkpoints with errors a user can act on.
 
-Three kinds of Lightning checkpoint feed each other: stage 1 (``ReachabilityModule``:
-``net.*`` weights), imitation (``ImitationModule``) and stage 2 (``PPOModule``), the last
-two with ``agent.*`` weights. Given the wrong file — garbage, truncated, another kind — the
+Four kinds of Lightning checkpoint feed each other: stage 1 (``ReachabilityModule``:
+``net.*`` weights), the goal-bearing stage (``BearingModule``: ``bearing.*``; not in the
+paper), imitation (``ImitationModule``) and stage 2 (``PPOModule``), the last two with
+``agent.*`` weights. Given the wrong file — garbage, truncated, another kind — the
 loaders say which path, what kind it is and what kind was expected, and which command makes
 one; never torch's advice to load with ``weights_only=False``, which would not help (and
 would run the file's pickled code).
@@ -19,11 +20,14 @@ import torch
 STAGE1 = "a stage-1 (reachability) checkpoint"
 IMITATION = "an imitation checkpoint"
 STAGE2 = "a stage-2 (PPO) checkpoint"
+BEARING = "a goal-bearing checkpoint"
 MAKES = {
     STAGE1: "python -m memnav.lit fit --config configs/reachability_cpu.yaml",
     IMITATION: "python -m memnav.lit fit --config configs/il/cpu.yaml "
                "--model.model.reachability_checkpoint STAGE1.ckpt",
     STAGE2: "python -m memnav.lit fit --config configs/ppo/cpu.yaml",
+    BEARING: "python -m memnav.lit fit --config configs/bearing/cpu.yaml "
+             "--model.bearing.stage1_checkpoint STAGE1.ckpt",
 }
 """The command that makes each kind (its checkpoint paths are printed at the end)."""
 
@@ -43,6 +47,8 @@ def kind_of(ckpt: Any) -> str | None:
         return IMITATION if "imitation" in hp else STAGE2
     if any(k.startswith("net.") for k in sd):
         return STAGE1
+    if any(k.startswith("bearing.") for k in sd):
+        return BEARING
     return None
 
 
