@@ -117,9 +117,10 @@ def test_cpu_config_matches_the_embedded_default():
 
 
 def test_main_job_pipeline_reduced(tmp_path):
-    """Stage 1 -> goal bearing -> imitation -> PPO fine-tuning -> held-out check, each cut to
-    seconds: the stages hand their checkpoints on, the imitation stage reuses the bearing
-    stage's expert collection, and the final summary has the check's fields."""
+    """Stage 1 -> goal bearing (the main job's optional stage, on here) -> imitation -> PPO
+    fine-tuning -> held-out check, each cut to seconds: the stages hand their checkpoints
+    on, the imitation stage reuses the bearing stage's expert collection, and the final
+    summary has the check's fields."""
     code = f"""
 import json, sys
 from memnav.lit.cli import pipeline
@@ -130,13 +131,6 @@ pipeline(
      "--trainer.max_epochs", "1", "--trainer.limit_train_batches", "2", "--pictures.n_points", "40",
      "--pictures.references", "2", "--data.cache_dir", runs + "/cache",
      "--trainer.logger.init_args.save_dir", runs],
-    ["--model.bearing.episodes", "4", "--model.bearing.collect_workers", "2",
-     "--model.bearing.data_root", runs + "/expert", "--model.bearing.size", "32",
-     "--model.bearing.steps_per_epoch", "2", "--model.bearing.batch_size", "4",
-     "--model.bearing.val_scenes", "1", "--model.bearing.val_episodes_per_scene", "2",
-     "--model.bearing.val_frames", "10", "--model.task.train_scenes", "1",
-     "--model.task.max_steps", "20", "--trainer.max_epochs", "1",
-     "--trainer.logger.init_args.save_dir", runs],
     ["--model.imitation.episodes", "4", "--model.imitation.dagger_episodes", "2",
      "--model.imitation.epochs_per_round", "1", "--model.imitation.collect_workers", "2",
      "--model.imitation.data_root", runs + "/expert", "--model.model.size", "32",
@@ -146,7 +140,14 @@ pipeline(
      "--model.ppo.critic_warmup_updates", "1", "--model.ppo.actor_warmup_updates", "1",
      "--model.model.size", "32", "--model.model.hidden", "32", "--model.task.train_scenes", "1",
      "--trainer.logger.init_args.save_dir", runs],
-    heldout=dict(scenes=1, episodes_per_scene=2, max_steps=10))
+    heldout=dict(scenes=1, episodes_per_scene=2, max_steps=10),
+    bearing=["--model.bearing.episodes", "4", "--model.bearing.collect_workers", "2",
+     "--model.bearing.data_root", runs + "/expert", "--model.bearing.size", "32",
+     "--model.bearing.steps_per_epoch", "2", "--model.bearing.batch_size", "4",
+     "--model.bearing.val_scenes", "1", "--model.bearing.val_episodes_per_scene", "2",
+     "--model.bearing.val_frames", "10", "--model.task.train_scenes", "1",
+     "--model.task.max_steps", "20", "--trainer.max_epochs", "1",
+     "--trainer.logger.init_args.save_dir", runs])
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=600, cwd=ROOT)

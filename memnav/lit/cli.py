@@ -4,9 +4,8 @@ Configs pick the module by ``class_path`` (``memnav.lit.reachability.Reachabilit
 with ``ReachabilityData`` for stage 1, ``memnav.lit.imitation.ImitationModule`` and
 ``memnav.lit.ppo.PPOModule`` for stage 2, and ``memnav.lit.bearing.BearingModule`` for the
 goal-bearing network, which build their own environments). ``fit`` with no arguments runs
-the main job (``pipeline``): stage 1 (``memnav/lit/default.yaml``), the goal-bearing stage
-(``default_bearing.yaml``), the imitation stage (``default_il.yaml``), PPO fine-tuning
-(``default_ppo.yaml``) and the held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them.
+the main job (``pipeline``): stage 1 (``memnav/lit/default.yaml``), the imitation stage
+(``default_il.yaml``), PPO fine-tuning (``default_ppo.yaml``) and the held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them.
 Configs compose: ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
 
 A bad input — an unknown or mistyped option, a missing or wrong checkpoint, a value a
@@ -216,29 +215,36 @@ class MemnavCLI(LightningCLI):
         parser.set_defaults({"checkpoint.save_last": True})
 
 
-def pipeline(stage1: list[str] = (), bearing: list[str] = (), imitation: list[str] = (),
-             stage2: list[str] = (), heldout: dict | None = None
-             ) -> tuple[MemnavCLI, MemnavCLI, MemnavCLI, MemnavCLI]:
+def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str] = (),
+             heldout: dict | None = None, bearing: list[str] | None = None
+             ) -> tuple[MemnavCLI, MemnavCLI | None, MemnavCLI, MemnavCLI]:
     """The main job at CPU scale: stage 1 (embedded default, ``MAIN_JOB_STAGE1``) trains the
-    reachability network; the goal-bearing stage (not in the paper,
-    ``default_bearing.yaml``) collects the imitation stage's expert episodes and trains, from
-    stage 1's per-view CNN, a network that says where the goal lies; the imitation stage (not
-    in the paper) clones the shortest-path expert with DAgger into the episodic-memory
-    policy, reading stage 1's best network and the bearing network's best; PPO fine-tunes it
-    (stage 2); then the held-out check (``memnav.eval.heldout``) scores it against the best
-    blind walker on test-split episodes and adds the result to stage 2's ``summary.json``.
-    ``stage1``/``bearing``/``imitation``/``stage2`` are extra command-line overrides for each
-    stage, ``heldout`` arguments of ``heldout_check``."""
+    reachability network; the imitation stage (not in the paper) clones the shortest-path
+    expert with DAgger into the episodic-memory policy, reading stage 1's best network; PPO
+    fine-tunes it (stage 2); then the held-out check (``memnav.eval.heldout``) scores it
+    against the best blind walker on test-split episodes and adds the result to stage 2's
+    ``summary.json``.
+
+    With ``bearing`` (a list of overrides, ``[]`` for none) the goal-bearing stage (not in the
+    paper, ``default_bearing.yaml``) runs after stage 1: it collects the imitation stage's
+    expert episodes and trains, from stage 1's per-view CNN, a network that says where the
+    goal lies, which the imitation and fine-tuning stages then read (its best checkpoint).
+    The main job leaves it out: at this budget it does not yet pay (docs/imitation.md,
+    eighth session). ``stage1``/``imitation``/``stage2`` are extra command-line overrides for
+    each stage, ``heldout`` arguments of ``heldout_check``."""
     from memnav.eval.heldout import describe, heldout_check
     from memnav.models.agent import MemoryAgent
 
     first = main(["fit", "--config", str(DEFAULT_CONFIG), *MAIN_JOB_STAGE1, *stage1])
     best = first.trainer.checkpoint_callback.best_model_path
-    goal = main(["fit", "--config", str(DEFAULT_BEARING_CONFIG),
-                 "--model.bearing.stage1_checkpoint", best, *bearing])
     reach = ["--model.model.reachability_checkpoint", best,
-             "--model.model.encoder_checkpoint", best,
-             "--model.model.bearing_checkpoint", goal.trainer.checkpoint_callback.best_model_path]
+             "--model.model.encoder_checkpoint", best]
+    goal = None
+    if bearing is not None:
+        goal = main(["fit", "--config", str(DEFAULT_BEARING_CONFIG),
+                     "--model.bearing.stage1_checkpoint", best, *bearing])
+        reach += ["--model.model.bearing_checkpoint",
+                  goal.trainer.checkpoint_callback.best_model_path]
     il = main(["fit", "--config", str(DEFAULT_IL_CONFIG), *reach, *imitation])
     il_ckpt = il.trainer.checkpoint_callback.last_model_path
     second = main(["fit", "--config", str(DEFAULT_PPO_CONFIG), *reach,
@@ -250,7 +256,7 @@ def pipeline(stage1: list[str] = (), bearing: list[str] = (), imitation: list[st
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     write_json_atomic(summary_path, {**summary, **check})
     print(f"\nstage 1 (reachability): {run_dir(first.trainer)}\n"
-          f"goal bearing: {run_dir(goal.trainer)}\n"
+          + (f"goal bearing: {run_dir(goal.trainer)}\n" if goal is not None else "") +
           f"imitation (episodic memory, BC + DAgger): {run_dir(il.trainer)}\n"
           f"stage 2 (PPO fine-tuning): {run_dir(second.trainer)}\n{describe(check)}\n"
           f"  summary: {summary_path}")

@@ -1,9 +1,10 @@
-# The goal-bearing stage of the embedded main job (`python -m memnav.lit fit` with no
-# arguments; not in the paper): a network that says where the goal lies, trained on the
-# imitation stage's round-0 expert episodes (the same task, camera, workers and seed as
-# memnav/lit/default_il.yaml: one collection serves both), starting from stage 1's per-view
-# CNN (set by the main job as stage1_checkpoint). configs/bearing/cpu.yaml is the full CPU
-# recipe. Embedded here: configs/ is not installed with the package.
+# The goal-bearing stage at the main job's scale (not in the paper; `pipeline(bearing=[...])` in
+# memnav/lit/cli.py runs it between stage 1 and imitation; `python -m memnav.lit fit` with no
+# arguments leaves it out: at this budget it did not pay, docs/imitation.md, eighth session): a
+# network that says where the goal lies, trained on the imitation stage's round-0 expert
+# episodes (the same task, camera, workers and seed as memnav/lit/default_il.yaml: one
+# collection serves both), from stage 1's per-view CNN (set as stage1_checkpoint).
+# configs/bearing/cpu.yaml is the full CPU recipe. Embedded here: configs/ is not installed.
 seed_everything: 0
 trainer:
   accelerator: cpu

@@ -31,8 +31,6 @@ model:
       augment: false
       goal_reachability: true
       view_similarity: true
-      goal_fusion: true
-      bearing_checkpoint: null  # set by the main job to the goal-bearing stage's best checkpoint
     imitation:
       episodes: 480
       dagger_rounds: 1

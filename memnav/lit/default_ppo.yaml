@@ -33,8 +33,6 @@ model:
       augment: false
       goal_reachability: true
       view_similarity: true
-      goal_fusion: true
-      bearing_checkpoint: null  # set by the main job to the goal-bearing stage's best checkpoint
     ppo:
       num_envs: 4
       rollout_steps: 64
