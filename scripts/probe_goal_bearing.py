@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from memnav.lit.bearing_data import (BearingScore, batch, frames_of, open_dataset, rolled,
-                                     subset)
+                                     scoring_order, subset)
 from memnav.lit.expert_data import ExpertDataset
 from memnav.models.bearing import BearingNet, save_bearing_net
 from memnav.models.reachability import load_reachability_net
@@ -72,11 +72,9 @@ def score(net: BearingNet, get, predict, f: dict, batch_size: int = 128) -> dict
     """Every val frame at its four rolls (``memnav.lit.bearing_data.BearingScore``)."""
     net.eval()
     out = BearingScore()
-    for k in range(4):
-        for i in range(0, len(f["pos"]), batch_size):
-            idx = np.arange(i, min(i + batch_size, len(f["pos"])))
-            x, xg, t = get(idx, np.full(len(idx), k), np.zeros(len(idx), int))
-            out.add(predict(x, xg), t, f["step"][idx])
+    for idx, r in scoring_order(len(f["pos"]), batch_size):
+        x, xg, t = get(idx, r, np.zeros(len(idx), int))
+        out.add(predict(x, xg), t, f["step"][idx])
     return {"frames": int(len(f["pos"])), **out.summary()}
 
 

@@ -86,7 +86,7 @@ def test_the_bearing_stage_trains_and_feeds_the_imitation_stage(tmp_path):
     trainer.save_checkpoint(ckpt)
     assert kind_of(torch.load(ckpt, weights_only=False)) == BEARING
     net = load_bearing_net(ckpt)
-    x, xg, _, _ = module.val_batches()[0]
+    x, xg, _, _ = next(module.val_batches())
     module.eval()
     torch.testing.assert_close(net(x, xg), module(x, xg))
 

@@ -24,7 +24,7 @@ from torch.utils.data import DataLoader, IterableDataset
 
 from memnav.envs.render import CameraConfig
 from memnav.eval.harness import eval_config
-from memnav.lit.bearing_data import BearingScore, batch, frames_of, subset
+from memnav.lit.bearing_data import BearingScore, batch, frames_of, scoring_order, subset
 from memnav.lit.dagger import collect_round
 from memnav.lit.expert_data import ExpertDataset, collection_settings
 from memnav.lit.options import Sources, TaskConfig, WorkerConfig, coerce
@@ -88,13 +88,14 @@ class BearingConfig:
 
 
 class _Batches(IterableDataset):
-    """``steps_per_epoch`` random training batches per pass, drawn in this process."""
+    """A fresh pass of ``batches()`` each epoch, built in this process (from the memory-mapped
+    dataset, batch by batch)."""
 
-    def __init__(self, module: "BearingModule"):
-        self.module = module
+    def __init__(self, batches):
+        self.batches = batches
 
     def __iter__(self):
-        return self.module.train_batches()
+        return self.batches()
 
 
 class BearingModule(L.LightningModule):
@@ -136,16 +137,14 @@ class BearingModule(L.LightningModule):
         return max(1, self.trainer.world_size) if self._trainer is not None else 1
 
     def _collect(self, cfg, episodes: int, max_frames: int) -> ExpertDataset:
-        c, w = self.cfg, self.workers
+        c = self.cfg
         settings = collection_settings(cfg, c.collect_workers, c.seed, self.global_rank,
                                        self._world())
         pano = (c.views, c.size, c.size, 3)
         ds = ExpertDataset.open(c.data_root, settings, pano, max_frames)
         stats = collect_round(ds, cfg, episodes, 0, 1.0, num_workers=c.collect_workers,
-                              seed=c.seed, context=None if w.vector_context == "sync"
-                              else w.vector_context, asynchronous=w.vector_context != "sync",
-                              step_timeout=w.env_step_timeout, rank=self.global_rank,
-                              world_size=self._world())
+                              seed=c.seed, rank=self.global_rank, world_size=self._world(),
+                              **self.workers.vector_options())
         print(f"goal-bearing data {ds.path}: {stats['episodes']} expert episodes, "
               f"{stats['frames']} frames" + (f" ({stats['resumed']} from disk)"
                                              if stats["resumed"] else ""))
@@ -174,23 +173,19 @@ class BearingModule(L.LightningModule):
             idx = rng.integers(len(f["pos"]), size=b)
             yield batch(ds, f, idx, rng.integers(4, size=b), rng.integers(4, size=b))
 
-    def val_batches(self) -> list[tuple]:
+    def val_batches(self):
         """Every val frame at its four rolls, goals unrolled; the step in episode rides
         along (``BearingScore`` needs the starts)."""
         ds, f = self.val_data
-        out = []
-        for k in range(4):
-            for i in range(0, len(f["pos"]), 128):
-                idx = np.arange(i, min(i + 128, len(f["pos"])))
-                x, xg, t = batch(ds, f, idx, np.full(len(idx), k), np.zeros(len(idx), int))
-                out.append((x, xg, t, torch.from_numpy(f["step"][idx])))
-        return out
+        for idx, r in scoring_order(len(f["pos"])):
+            x, xg, t = batch(ds, f, idx, r, np.zeros(len(idx), int))
+            yield x, xg, t, torch.from_numpy(f["step"][idx])
 
     def train_dataloader(self):
-        return DataLoader(_Batches(self), batch_size=None, num_workers=0)
+        return DataLoader(_Batches(self.train_batches), batch_size=None, num_workers=0)
 
     def val_dataloader(self):
-        return DataLoader(self.val_batches(), batch_size=None, num_workers=0)
+        return DataLoader(_Batches(self.val_batches), batch_size=None, num_workers=0)
 
     # ------------------------------------------------------------------ training
 

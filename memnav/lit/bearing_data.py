@@ -73,6 +73,15 @@ def batch(ds: ExpertDataset, f: dict, idx: np.ndarray, r: np.ndarray, rg: np.nda
             torch.from_numpy(rolled(f["target"][idx], r)))
 
 
+def scoring_order(n: int, batch_size: int = 128):
+    """``(idx, r)``: chunks of ``n`` frames, every frame at each of its four rolls (how val
+    frames are scored)."""
+    for k in range(4):
+        for i in range(0, n, batch_size):
+            idx = np.arange(i, min(i + batch_size, n))
+            yield idx, np.full(len(idx), k)
+
+
 def angle_error(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Absolute bearing error in degrees."""
     d = torch.atan2(pred[:, 1], pred[:, 0]) - torch.atan2(target[:, 1], target[:, 0])

@@ -55,6 +55,11 @@ def check_config(cfg: Any) -> None:
         check_view_size(data["size"], "--data.size")
 
 
+def check_stage1_file(path: str, label: str) -> None:
+    """``path`` is a readable stage-1 checkpoint (errors start with ``label``, the flag)."""
+    require_kind(read_checkpoint(path, STAGE1, label), path, (STAGE1,), label)
+
+
 def check_bearing_stage(class_path: str, init: dict) -> None:
     """The goal-bearing stage's (``BearingModule``) arguments: its stage-1 checkpoint, its
     view size, then its option groups."""
@@ -63,9 +68,7 @@ def check_bearing_stage(class_path: str, init: dict) -> None:
     if "size" in bearing:
         check_view_size(bearing["size"], f"{flag}.size")
     if bearing.get("stage1_checkpoint"):
-        label = f"{flag}.stage1_checkpoint"
-        path = bearing["stage1_checkpoint"]
-        require_kind(read_checkpoint(path, STAGE1, label), path, (STAGE1,), label)
+        check_stage1_file(bearing["stage1_checkpoint"], f"{flag}.stage1_checkpoint")
     check_groups(class_path, init)
 
 
@@ -87,9 +90,7 @@ def check_stage2(class_path: str, init: dict) -> None:
                          f"prints its best checkpoint), then pass its path here")
     for key in ("reachability_checkpoint", "encoder_checkpoint"):
         if agent.get(key):
-            label = f"{flag}.{key}"
-            require_kind(read_checkpoint(agent[key], STAGE1, label), agent[key], (STAGE1,),
-                         label)
+            check_stage1_file(agent[key], f"{flag}.{key}")
     if agent.get("bearing_checkpoint"):
         from memnav.models.bearing import load_bearing_net
         try:

@@ -241,16 +241,13 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         learner = "" if round_ == 0 else self.rounds.get(round_) or weights_hash(self.policy)
         beta = beta_schedule(round_, self.il.beta)
         n = self.il.episodes if round_ == 0 else self.il.dagger_episodes
-        w = self.workers
-        context = None if w.vector_context == "sync" else w.vector_context
         training = self.agent.training
         stats = collect_round(self.dataset, self.env_config(), n, round_, beta,
                               agent=None if round_ == 0 else self.agent, learner=learner,
                               num_workers=self.il.collect_workers,
                               seed=self.il.seed, greedy=self.il.learner_greedy,
-                              context=context, asynchronous=w.vector_context != "sync",
-                              step_timeout=w.env_step_timeout, rank=self.global_rank,
-                              world_size=self._world())
+                              rank=self.global_rank, world_size=self._world(),
+                              **self.workers.vector_options())
         self.agent.train(training)
         self.rounds[round_] = learner
         self._cache = None

@@ -148,6 +148,13 @@ class WorkerConfig:
     the trainer's environment, so its own renderers (evaluation pictures) use it too; no
     effect on GPU rendering."""
 
+    def vector_options(self) -> dict[str, Any]:
+        """``context``, ``asynchronous`` and ``step_timeout`` as ``make_vector_env`` (and
+        ``collect_round``) take them: 'sync' runs the envs in this process."""
+        sync = self.vector_context == "sync"
+        return {"context": None if sync else self.vector_context, "asynchronous": not sync,
+                "step_timeout": self.env_step_timeout}
+
     def __post_init__(self):
         if self.env_groups < 1:
             raise ValueError(f"workers.env_groups: must be >= 1, got {self.env_groups}")

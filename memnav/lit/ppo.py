@@ -166,19 +166,16 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
     def _start_envs(self) -> None:
         w, n = self.workers, self.ppo.num_envs
         rank, world = self.global_rank, max(1, self.trainer.world_size if self._trainer else 1)
-        context = None if w.vector_context == "sync" else w.vector_context
-        if context is None and gl.has_context_here():
-            context = "spawn"  # forking after this process rendered would hang the workers
+        vector = w.vector_options()
+        if vector["context"] is None and gl.has_context_here():
+            vector["context"] = "spawn"  # forking after this process rendered hangs workers
         if w.torch_threads is not None:
             torch.set_num_threads(w.torch_threads)
         if w.render_threads is not None:  # read by Mesa when a worker makes its context
             os.environ["LP_NUM_THREADS"] = str(w.render_threads)
         groups = math.gcd(n, w.env_groups)
         self._envs = make_env_groups(n, groups, self.env_config(), rank=rank, world_size=world,
-                                     context=context,
-                                     asynchronous=w.vector_context != "sync",
-                                     step_timeout=w.env_step_timeout,
-                                     max_restarts=w.max_env_restarts)
+                                     max_restarts=w.max_env_restarts, **vector)
         self._collector = Collector(self.agent, self._envs, self.ppo.gamma,
                                     aux=self.ppo.aux_coef > 0,
                                     seed=self.ppo.env_seed + 1000 * rank, stats=self.stats)
