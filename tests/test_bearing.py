@@ -97,3 +97,55 @@ def test_the_bearing_stage_trains_and_feeds_the_imitation_stage(tmp_path):
     assert il.dataset.path == module.train_data[0].path
     stats = il.collect(0)
     assert stats["resumed"] == 6 and stats["frames"] == 0
+
+
+def test_a_downsampling_network_sees_the_area_mean_and_reloads(tmp_path):
+    """``input_size`` 16 on 32^2 views: the CNN reads each 2 x 2 block's mean, so the
+    prediction equals that of the same weights on pre-averaged views; the saved file
+    rebuilds the downsampling network (the policy hands it full-size views)."""
+    from memnav.models.bearing import BearingNet, load_bearing_net, save_bearing_net
+    torch.manual_seed(0)
+    net = BearingNet("small", "batch", views=4, input_size=16).eval()
+    full = BearingNet("small", "batch", views=4).eval()
+    full.load_state_dict(net.state_dict())
+    x, g = (torch.randint(0, 256, (3, 4, 32, 32, 3), dtype=torch.uint8) for _ in range(2))
+    mean = [v.float().view(3, 4, 16, 2, 16, 2, 3).mean((3, 5)) / 255 for v in (x, g)]
+    as_float = [m.movedim(-1, -3) for m in mean]  # (B, V, 3, H, W) in [0, 1]
+    with torch.no_grad():
+        expected = full(*as_float)
+        got = net(x, g)
+        assert torch.allclose(got, expected, atol=1e-5)
+        assert not torch.allclose(full(x, g), expected, atol=1e-3)  # full size differs
+        save_bearing_net(net, tmp_path / "b.pt")
+        again = load_bearing_net(tmp_path / "b.pt")
+        assert again.input_size == 16
+        assert torch.allclose(again(x, g), got, atol=1e-6)
+    with pytest.raises(ValueError, match="input_size"):
+        BearingNet("small", "batch", views=4, input_size=3)
+
+
+def test_the_rolled_head_turns_its_prediction_with_the_views():
+    """Rolling the current views by r quarter turns turns the rolled head's bearing by
+    exactly r * 90 degrees (``rolled``'s convention) and leaves its distance; the flat
+    head has to learn that from rolled examples."""
+    from memnav.models.bearing import BearingNet
+    torch.manual_seed(1)
+    x, g = (torch.randint(0, 256, (5, 4, 16, 16, 3), dtype=torch.uint8) for _ in range(2))
+    for kind in ("rolled", "flat"):
+        net = BearingNet("small", "batch", views=4, head=kind).eval()
+        with torch.no_grad():
+            base = net(x, g).numpy()
+            errors = []
+            for r in (1, 2, 3):
+                got = net(x.roll(-r, 1), g).numpy()
+                want = rolled(base, np.full(len(base), r))
+                norm = np.hypot(base[:, 0], base[:, 1])[:, None]
+                errors.append(np.abs(got[:, :2] - want[:, :2] * norm).max())
+                if kind == "rolled":
+                    assert np.allclose(got[:, 2], base[:, 2], atol=1e-5)
+        if kind == "rolled":
+            assert max(errors) < 1e-5
+        else:
+            assert max(errors) > 1e-3
+    with pytest.raises(ValueError, match="head"):
+        BearingNet("small", "batch", views=4, head="round")
