@@ -16,6 +16,10 @@
 # collects the expert episodes every variant's imitation then reuses), then RECIPE=il with the
 # bearing network's prediction as a policy input (configs/il/bearing_cpu.yaml,
 # configs/il/finetune_bearing_cpu.yaml; MINUTES=14 as measured).
+# Testing: TEST_SCENES test houses x TEST_EPISODES consecutive episodes (default 4 x 12; the
+# imitation issue's protocol is TEST_SCENES=8 TEST_EPISODES=50), TEST_MAX_STEPS steps (500) for
+# every method; the baselines add SPTM (stage 1's network), the goal-bearing walker with
+# RECIPE=bearing, and the best blind walkers tuned on the same episodes (blind.json).
 set -euo pipefail
 STAGE1=${1:?usage: [RECIPE=paper|cpu|il|bearing] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES] [SEED] [OUT]}
 MINUTES=${2:-8} SEED=${3:-0} OUT=${4:-runs/exp_cpu}
@@ -43,6 +47,9 @@ esac
 # SEED seeds training only: every seed and every method is tested on the same held-out episodes,
 # the stream of TEST_SEED (which also seeds the test's sampled actions).
 TEST_SEED=0
+TEST_SCENES=${TEST_SCENES:-4} TEST_EPISODES=${TEST_EPISODES:-12} TEST_MAX_STEPS=${TEST_MAX_STEPS:-500}
+test_set=(--split test --scenes "$TEST_SCENES" --episodes-per-scene "$TEST_EPISODES" --size 64
+          --max-steps "$TEST_MAX_STEPS" --seed "$TEST_SEED")
 tables=()
 for variant in rl_baseline data_aug ep_memory lt_memory; do
   common=(--config configs/ppo/cpu.yaml --config "configs/ppo/variants/$variant.yaml"
@@ -62,10 +69,18 @@ for variant in rl_baseline data_aug ep_memory lt_memory; do
   $PY -m memnav.lit fit "${common[@]}" --trainer.max_steps -1 \
       --trainer.max_time "00:00:$(printf %02d "$MINUTES"):00"
   ckpt="$OUT/seed$SEED/ppo_${variant}_cpu/version_0/checkpoints/last.ckpt"
-  $PY -m memnav.lit test "${common[@]}" --ckpt_path "$ckpt" --model.evaluation.seed "$TEST_SEED"
+  $PY -m memnav.lit test "${common[@]}" --ckpt_path "$ckpt" --model.evaluation.seed "$TEST_SEED" \
+      --model.evaluation.scenes "$TEST_SCENES" --model.evaluation.episodes_per_scene "$TEST_EPISODES" \
+      --model.evaluation.max_steps "$TEST_MAX_STEPS"
   tables+=("$variant=$OUT/seed$SEED/ppo_${variant}_cpu/version_1/test/episodes.json")
 done
-$PY -m memnav.eval baselines --split test --scenes 4 --episodes-per-scene 12 --size 64 \
-    --seed "$TEST_SEED" --methods random forward oracle --out "$OUT/seed$SEED/baselines"
-for m in random forward oracle; do tables+=("$m=$OUT/seed$SEED/baselines/$m/episodes.json"); done
+methods=(random forward oracle sptm)
+baseline_extra=(--reachability-checkpoint "$STAGE1")
+if [ "${RECIPE:-paper}" = bearing ]; then
+  methods+=(bearing) baseline_extra+=(--bearing-checkpoint "$BEARING")
+fi
+$PY -m memnav.eval baselines "${test_set[@]}" --methods "${methods[@]}" "${baseline_extra[@]}" \
+    --out "$OUT/seed$SEED/baselines"
+$PY -m memnav.eval blind "${test_set[@]}" --out "$OUT/seed$SEED/blind.json"
+for m in "${methods[@]}"; do tables+=("$m=$OUT/seed$SEED/baselines/$m/episodes.json"); done
 $PY -m memnav.eval table --episodes "${tables[@]}" --out "$OUT/seed$SEED/table.md"

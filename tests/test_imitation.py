@@ -468,7 +468,7 @@ def test_imitation_and_finetuning_configs_parse_and_agree():
     assert agent("main_il") == agent("main_ft")
     bearing = out["il_cpu_bearing"]["model"]["init_args"]
     assert bearing["model"]["bearing_checkpoint"] and bearing["model"]["memory"] == "none"
-    assert bearing["imitation"]["episodes"] == 10000 and bearing["task"]["train_scenes"] == 240
+    assert bearing["imitation"]["episodes"] == 1200 and bearing["task"]["train_scenes"] == 240
     for v in ("rl_baseline", "ep_memory", "bearing"):
         il, ft = agent(f"il_cpu_{v}"), agent(f"ft_cpu_{v}")
         same = ("backbone", "size", "hidden", "head_hidden", "memory", "goal_reachability",

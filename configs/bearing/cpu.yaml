@@ -2,20 +2,21 @@
 # says where the goal lies (bearing and distance) from a panorama and the goal's, for a policy
 # to read as model.bearing_checkpoint. It trains on round 0 of the bearing imitation recipe's
 # expert dataset (configs/il/bearing_cpu.yaml: the same task, camera, workers and seed, so the
-# imitation run that follows reuses these 10,000 episodes from disk), starting from stage 1's
-# per-view CNN:
+# imitation run that follows reuses these 1,200 episodes of 240 houses from disk), starting
+# from stage 1's per-view CNN, on views downsampled to 32^2 with the rolled head:
 #   python -m memnav.lit fit --config configs/bearing/cpu.yaml --model.bearing.stage1_checkpoint STAGE1.ckpt
 #   python -m memnav.lit fit --config configs/il/cpu.yaml --config configs/ppo/variants/rl_baseline.yaml \
 #     --config configs/il/bearing_cpu.yaml --model.model.bearing_checkpoint BEARING_BEST.ckpt ...
-# Measured with scripts/probe_goal_bearing.py on that dataset (the same training): 57 min gave
-# a median bearing error of 19.3 degrees on val houses, the side right at 85 % of episode
-# starts (docs/imitation.md). The collection takes ~45 min on 2 cores.
+# Measured (docs/imitation.md, ninth session; a 2-core VM that runs `python -m memnav.bench env`
+# at 57 env steps/s): the collection 16 min, then 10 min of training (2,874 steps) to a median
+# bearing error of 31.8 degrees on val houses. At 64^2 with the flat head the same 10 minutes
+# sat at 50-56 degrees. The seventh session's 19.3 degrees took 10,000 episodes and 57 min.
 seed_everything: 0
 trainer:
   accelerator: cpu
   devices: 1
   max_epochs: -1
-  max_time: "00:01:00:00"
+  max_time: "00:00:10:00"
   log_every_n_steps: 20
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
@@ -28,22 +29,23 @@ model:
       frozen: false
       views: 4
       size: 64
+      input_size: 32  # views downsampled inside the network: ~2.6x cheaper steps
+      head: rolled  # turns its prediction with the views: no steps spent on the four rolls
       lr: 3.0e-04
       batch_size: 32
-      steps_per_epoch: 2000
-      episodes: 10000  # configs/il/bearing_cpu.yaml's imitation.episodes
+      steps_per_epoch: 500
+      episodes: 1200  # configs/il/bearing_cpu.yaml's imitation.episodes
       collect_workers: 4
       data_root: runs/expert_data
-      max_frames: 280000
+      max_frames: 100000
       seed: 0
-      val_scenes: 12
-      val_episodes_per_scene: 25
-      val_frames: 3000
+      val_scenes: 4
+      val_episodes_per_scene: 10
+      val_frames: 600
     task:
       train_scenes: 240
-      episodes_per_scene: 42
+      episodes_per_scene: 5
       difficulties: [easy, medium]
-      goals_per_start: 10
       max_steps: 100
 checkpoint:
   monitor: val_bearing_deg

@@ -1,24 +1,21 @@
-# The bearing recipe at CPU scale (not in the paper; docs/imitation.md, seventh session): the
-# policy also reads a frozen goal-bearing network's prediction of where the goal lies, and
-# clones 10,000 expert episodes of 240 houses with two DAgger rounds. A fragment after the CPU
-# base and a variant:
-#   python scripts/probe_goal_bearing.py STAGE1.ckpt --train runs/expert_data/<key> \
-#     --val <a val-house expert dataset> --minutes 57 --save runs/bearing/bearing.pt
+# The bearing recipe at CPU scale (not in the paper; docs/imitation.md, seventh and ninth
+# sessions): the policy also reads a frozen goal-bearing network's prediction of where the goal
+# lies (configs/bearing/cpu.yaml, which collects this recipe's 1,200 expert episodes of 240
+# houses first), and clones them with two DAgger rounds. A fragment after the CPU base and a
+# variant:
+#   python -m memnav.lit fit --config configs/bearing/cpu.yaml --model.bearing.stage1_checkpoint STAGE1.ckpt
 #   python -m memnav.lit fit --config configs/il/cpu.yaml --config configs/ppo/variants/rl_baseline.yaml \
-#     --config configs/il/bearing_cpu.yaml \
+#     --config configs/il/bearing_cpu.yaml --model.model.bearing_checkpoint BEARING_BEST.ckpt \
 #     --model.model.reachability_checkpoint STAGE1.ckpt --model.model.encoder_checkpoint STAGE1.ckpt
-# The expert dataset is collected by the first such run (~45 min); the probe trains on its
-# round 0 (collect it first with --model.imitation.dagger_rounds 0, or train the probe on any
-# expert dataset of training houses). Measured: 30.2 % [21.9, 40.0] on 96 val episodes, the
-# best blind walker 9.4 % [5.0, 16.9] (one run; docs/imitation.md). Then PPO fine-tuning, the
-# agent's options as here (57.3 % val, 58.3 % test after 14 minutes):
-#   python -m memnav.lit fit --config memnav/lit/default_ppo.yaml --model.init_checkpoint IL_LAST.ckpt \
-#     --model.model.reachability_checkpoint STAGE1.ckpt --model.model.encoder_checkpoint STAGE1.ckpt \
-#     --model.model.memory none --model.model.goal_fusion true \
-#     --model.model.bearing_checkpoint runs/bearing/bearing.pt --model.task.train_scenes 240 \
-#     --model.task.episodes_per_scene 5 --trainer.max_time 00:00:14:00
+# then configs/il/finetune_bearing_cpu.yaml (14 min of PPO). `RECIPE=bearing
+# scripts/cpu_experiments.sh STAGE1.ckpt 14` runs all of it for the four variants. Measured on a
+# 2-core VM (57 env steps/s in `python -m memnav.bench env`): collection 16 min, the bearing
+# stage 10 min, this stage 24 min (its DAgger rounds 11 min), PPO 14 min; see docs/imitation.md
+# for its val and test success. The seventh session's 10,000-episode version is these options
+# with imitation.episodes 10000, dagger_episodes 1000, max_frames 280000, episodes_per_scene 42
+# and goals_per_start 10 (its bearing network: 57 min of the flat head at 64^2).
 trainer:
-  max_time: "00:01:00:00"
+  max_time: "00:00:40:00"
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
     init_args: {save_dir: runs, name: il_bearing_cpu}
@@ -28,19 +25,18 @@ model:
       hidden: 256
       head_hidden: 256
       goal_fusion: true
-      bearing_checkpoint: runs/bearing/bearing.pt  # scripts/probe_goal_bearing.py --save
+      bearing_checkpoint: runs/bearing/bearing.pt  # the goal-bearing stage's best checkpoint
     imitation:
-      episodes: 10000
+      episodes: 1200
       dagger_rounds: 2
-      dagger_episodes: 1000
+      dagger_episodes: 300
       beta: 0.5
       epochs_per_round: 8
       stop_weight: 3.0
       prev_action_dropout: 0.5
-      max_frames: 280000
+      max_frames: 100000
       val_episodes: 0
     task:
       train_scenes: 240
-      episodes_per_scene: 42
+      episodes_per_scene: 5
       max_steps: 100
-      goals_per_start: 10  # as measured (it reused a dataset collected at 10)

@@ -28,7 +28,6 @@ from memnav.lit.bearing_data import BearingScore, batch, frames_of, scoring_orde
 from memnav.lit.dagger import collect_round
 from memnav.lit.expert_data import ExpertDataset, collection_settings
 from memnav.lit.options import Sources, TaskConfig, WorkerConfig, coerce
-from memnav.models.augment import PanoramaAugment
 from memnav.models.bearing import BearingNet
 from memnav.models.reachability import load_reachability_net
 
@@ -53,9 +52,6 @@ class BearingConfig:
     """View height and width (the policy's ``model.size``)."""
     head: str = "flat"
     """``BearingNet``'s head: ``"flat"`` or ``"rolled"`` (equivariant to quarter turns)."""
-    augment: bool = False
-    """Per-view random crop and colour jitter of training frames and goals (as PPO's), after
-    the downsampling."""
     input_size: int | None = None
     """Downsample views to this many pixels a side inside the network (None: ``size``);
     cheaper steps, for budgets that cannot pay for many at full size."""
@@ -132,7 +128,6 @@ class BearingModule(L.LightningModule):
         else:
             self.bearing = BearingNet(c.backbone, c.norm, c.views, c.frozen, c.input_size,
                                        c.head)
-        self.augment = PanoramaAugment() if c.augment else None
         self.train_data: tuple[ExpertDataset, dict] | None = None
         self.val_data: tuple[ExpertDataset, dict] | None = None
         self.score: BearingScore | None = None
@@ -203,8 +198,6 @@ class BearingModule(L.LightningModule):
 
     def training_step(self, batch_, batch_idx):
         x, xg, t = batch_
-        if self.augment is not None:
-            x, xg = (self.augment(self.bearing.prepare(v)) for v in (x, xg))
         loss = torch.nn.functional.mse_loss(self.bearing(x, xg), t)
         if not torch.isfinite(loss):
             raise FloatingPointError(f"goal-bearing loss is {loss.item()}")

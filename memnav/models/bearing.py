@@ -91,7 +91,7 @@ class BearingNet(nn.Module):
 
     def prepare(self, pano: torch.Tensor) -> torch.Tensor:
         """Float views ``(B, V, 3, h, w)`` in [0, 1], downsampled to ``input_size`` (what the
-        CNN reads; training augments them here)."""
+        CNN reads)."""
         x = PanoramaEncoder.to_float(pano) if pano.dtype == torch.uint8 else pano
         if self.input_size is not None and x.shape[-1] > self.input_size:
             b, v = x.shape[:2]
