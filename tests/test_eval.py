@@ -10,7 +10,7 @@ import pytest
 
 from memnav.envs.imagenav import ImageNavEnv
 from memnav.eval.agents import ForwardAgent, OracleAgent, RandomAgent
-from memnav.eval.harness import eval_config, run_episodes
+from memnav.eval.harness import eval_config, run_episodes, shard_range
 from memnav.eval.metrics import aggregate, t_interval, wilson
 from memnav.eval.table import markdown
 
@@ -107,6 +107,45 @@ def test_harness_is_deterministic_and_orders_episodes(blind_env):
     for r in a:
         assert len(r["trajectory"]) == r["episode_length"] + 1
         assert r["trajectory"][0][:2] == r["start"][:2]
+
+
+def test_shards_split_whole_houses_and_pool_into_the_whole_stream(blind_env):
+    assert [shard_range(8, 50, k, 2) for k in range(2)] == [range(0, 200), range(200, 400)]
+    # 5 houses of 3 over 3 shards: 2 + 2 + 1 houses
+    assert [shard_range(5, 3, k, 3) for k in range(3)] == [range(0, 6), range(6, 12),
+                                                           range(12, 15)]
+    assert shard_range(3, 4) == range(0, 12)
+    for bad in [(2, 4, 2, 2), (2, 4, -1, 2), (2, 4, 0, 0), (2, 4, 0, 3)]:
+        with pytest.raises(ValueError, match="shard"):
+            shard_range(*bad)
+    whole = run_episodes(OracleAgent(), blind_env, 8, seed=3)
+    pooled = [row for k in range(2) for part in [shard_range(2, 4, k, 2)]
+              for row in run_episodes(OracleAgent(), blind_env, len(part), 3, first=part.start)]
+    assert len(pooled) == 8 and len({r["scene_id"] for r in pooled[4:]}) == 1
+    for key in ("episode_id", "scene_id", "difficulty", "start", "goal", "trajectory"):
+        assert [r[key] for r in pooled] == [r[key] for r in whole], key
+
+
+def test_baselines_cli_runs_one_shard(tmp_path):
+    """``--shard 1 --num-shards 2`` runs the second house's episodes and marks the file;
+    more shards than houses is refused naming the options."""
+    args = [sys.executable, "-m", "memnav.eval", "baselines", "--methods", "forward",
+            "--scenes", "2", "--episodes-per-scene", "2", "--max-steps", "6",
+            "--out", str(tmp_path)]
+    proc = subprocess.run(args + ["--shard", "1", "--num-shards", "2"], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = json.loads((tmp_path / "forward" / "episodes.json").read_text())
+    env = ImageNavEnv(eval_config("test", 2, 2, render_observations=False))
+    try:
+        second = run_episodes(ForwardAgent(), env, 2, seed=0, first=2)
+    finally:
+        env.close()
+    assert data["shard"] == [1, 2]
+    assert [e["episode_id"] for e in data["episodes"]] == [e["episode_id"] for e in second]
+    proc = subprocess.run(args + ["--num-shards", "3"], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode != 0 and "--shard/--num-shards: num_shards 3" in proc.stderr
 
 
 def test_stopped_means_ended_by_stop_even_on_the_last_step():

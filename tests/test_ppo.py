@@ -496,11 +496,14 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
 
     cli("fit", "--trainer.max_steps", "4")
     ckpt = tmp_path / "ppo_cpu" / "version_0" / "checkpoints" / "last.ckpt"
-    cli("test", "--ckpt_path", str(ckpt), "--model.evaluation.scenes", "1",
-        "--model.evaluation.episodes_per_scene", "4", "--model.evaluation.max_steps", "8")
+    # the second of two shards: the second test house's 4 episodes
+    cli("test", "--ckpt_path", str(ckpt), "--model.evaluation.scenes", "2",
+        "--model.evaluation.episodes_per_scene", "4", "--model.evaluation.max_steps", "8",
+        "--model.evaluation.shard", "1", "--model.evaluation.num_shards", "2")
     run = tmp_path / "ppo_cpu" / "version_1"
     summary = json.loads((run / "summary.json").read_text())
     assert summary["stage"] == "test" and summary["split"] == "test"
+    assert summary["shard"] == [1, 2]
     overall = summary["results"]["overall"]
     assert overall["success"]["n"] == 4 and 0 <= overall["spl"]["mean"] <= 1
     assert set(summary["results"]) == {"easy", "medium", "hard", "extra", "overall"}
@@ -519,12 +522,14 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
     from memnav.models.agent import MemoryAgent
 
     agent = MemoryAgent.from_checkpoint(ckpt)
-    env = ImageNavEnv(eval_config("test", 1, 4, camera=CameraConfig(views=4, height=32, width=32),
+    env = ImageNavEnv(eval_config("test", 2, 4, camera=CameraConfig(views=4, height=32, width=32),
                                   max_steps=8))
     try:
-        rows = run_episodes(PolicyAgent(agent, greedy=True, seed=0), env, 4, seed=0)
+        rows = run_episodes(PolicyAgent(agent, greedy=True, seed=0), env, 4, seed=0, first=4)
     finally:
         env.close()
+    assert {r["scene_id"] for r in rows} == {env.config.scenes[1]}
+    assert [r["episode_id"] for r in rows] == [e["episode_id"] for e in episodes]
     assert [r["trajectory"] for r in rows] == [e["trajectory"] for e in episodes]
     assert [r["memory_episodic"] for r in rows] == [e["memory_episodic"] for e in episodes]
     # fit does not evaluate by itself (eval_during_fit is off); validate uses the val houses

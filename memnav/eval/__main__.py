@@ -4,7 +4,8 @@
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
   ``table.md`` and ``summary.json`` under ``--out``. ``--methods bearing
   --bearing-checkpoint NET.pt`` adds the walker steered by a goal-bearing network (not in
-  the paper; ``memnav.eval.agents.BearingAgent``).
+  the paper; ``memnav.eval.agents.BearingAgent``). ``--shard I --num-shards N`` runs the
+  I-th of N groups of whole houses (one process per core), the same episodes as one process.
 * ``table``: one paper-style table from several ``episodes.json`` (``NAME=PATH``).
 * ``pictures``: best/worst trajectories and memory positions from an ``episodes.json``.
 * ``video``: an mp4 of one episode of a trained policy (or a baseline).
@@ -92,21 +93,29 @@ def _agent(name: str, args):
 
 
 def baselines(args) -> dict:
-    from memnav.eval.harness import run_episodes
+    from memnav.eval.harness import run_episodes, shard_range
     from memnav.eval.metrics import aggregate, as_json
     from memnav.eval.table import markdown
 
     out = Path(args.out)
     tables, summary = {}, {}
+    shard = {"shard": [args.shard, args.num_shards]} if args.num_shards > 1 else {}
     for name in args.methods:
         env = _env(args, render=name in ("sptm", "bearing"))  # the others never look
-        n = len(env.config.scenes) * env.config.episodes_per_scene
         try:
-            results = run_episodes(_agent(name, args), env, n, seed=args.seed)
+            part = shard_range(len(env.config.scenes), env.config.episodes_per_scene,
+                               args.shard, args.num_shards)
+        except ValueError as e:
+            env.close()
+            raise SystemExit(f"--shard/--num-shards: {e}") from e
+        try:
+            results = run_episodes(_agent(name, args), env, len(part), seed=args.seed,
+                                   first=part.start)
         finally:
             env.close()
+        n = len(results)
         write_json_atomic(out / name / "episodes.json", {"split": args.split, "method": name,
-                                                         "episodes": results})
+                                                         **shard, "episodes": results})
         tables[name] = aggregate(results)
         summary[name] = as_json(tables[name])
         print(f"{name}: success {tables[name]['overall']['success'].mean:.3f}, "
@@ -235,6 +244,11 @@ def main(argv: list[str] | None = None) -> None:
     b.add_argument("--reachability-checkpoint", default=None, help="stage-1 checkpoint (SPTM)")
     b.add_argument("--sptm-explore-steps", type=int, default=2000, help="paper: 10000")
     b.add_argument("--sptm-subsample", type=int, default=5, help="paper: 1")
+    b.add_argument("--shard", type=int, default=0,
+                   help="run this shard's houses only (0 .. --num-shards - 1)")
+    b.add_argument("--num-shards", type=int, default=1,
+                   help="split the houses into this many contiguous shards, e.g. one process "
+                        "per core; `table` pools the shards' episodes.json into the whole set")
     b.add_argument("--bearing-checkpoint", default=None,
                    help="goal-bearing network (scripts/probe_goal_bearing.py --save)")
     b.add_argument("--bearing-stop-distance", type=float, default=1.0,

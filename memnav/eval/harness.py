@@ -4,6 +4,8 @@ Every method (the trained policy and the baselines) goes through ``run_episodes`
 are scored on the same episodes with the same metrics. The stream is the env's own: scenes
 of a split in order (not shuffled), ``episodes_per_scene`` consecutive episodes of each
 (the long-term memory persists over them), difficulty bins round robin, seeded.
+``shard_range`` splits that stream into whole houses for several processes (one per core):
+pooled, the shards' episodes are exactly the whole stream's.
 """
 
 from __future__ import annotations
@@ -81,12 +83,28 @@ def run_episode(agent: Agent, env: ImageNavEnv, obs: dict, info: dict, trajector
     return row
 
 
+def shard_range(num_scenes: int, episodes_per_scene: int, shard: int = 0,
+                num_shards: int = 1) -> range:
+    """The stream positions that shard ``shard`` of ``num_shards`` runs: contiguous whole
+    houses (the long-term memory persists within a house), the first shards one house more
+    when they don't divide evenly."""
+    if num_shards < 1 or not 0 <= shard < num_shards:
+        raise ValueError(f"shard {shard} of {num_shards}: expected 0 <= shard < num_shards")
+    if num_shards > num_scenes:
+        raise ValueError(f"num_shards {num_shards}: more shards than houses ({num_scenes}); "
+                         "a shard runs whole houses")
+    base, extra = divmod(num_scenes, num_shards)
+    first = shard * base + min(shard, extra)
+    return range(first * episodes_per_scene,
+                 (first + base + (shard < extra)) * episodes_per_scene)
+
+
 def run_episodes(agent: Agent, env: ImageNavEnv, num_episodes: int, seed: int = 0,
-                 trajectories: bool = True, on_step=None) -> list[dict[str, Any]]:
-    """``run_episode`` over the first ``num_episodes`` episodes of ``env``'s stream,
-    restarted with ``seed``."""
+                 trajectories: bool = True, on_step=None, first: int = 0) -> list[dict[str, Any]]:
+    """``run_episode`` over ``num_episodes`` episodes of ``env``'s stream, restarted with
+    ``seed``, from stream position ``first`` on (the earlier episodes are drawn, not run)."""
     results = []
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options={"skip": first} if first else None)
     for k in range(num_episodes):
         if k:
             obs, info = env.reset()

@@ -185,6 +185,11 @@ class EvalConfig:
     """Evaluate on these scenes instead of the val/test split (any scene source)."""
     during_fit: bool = False
     """Also evaluate on the val split when fit ends an epoch (minutes on a CPU)."""
+    shard: int = 0
+    """Evaluate only this shard of the houses (0 .. num_shards - 1)."""
+    num_shards: int = 1
+    """Contiguous groups of whole houses, e.g. one ``test`` process per core; the shards'
+    ``episodes.json`` pooled (``memnav.eval table``) are exactly one process's episodes."""
 
 
 def coerce(cls: type, value: Any):

@@ -7,10 +7,11 @@ episode, so the progress bar counts episodes — and writes, in the run director
 ``<stage>/table.md`` (paper Table 1 layout), ``<stage>/trajectories.png`` (best and worst
 SPL) and, with memory, ``<stage>/memory.png``, and the aggregate, with 95 % intervals, into
 ``summary.json``. Logged: ``<stage>/<group>/<metric>`` for easy/medium/hard/extra/overall.
-Evaluation runs in one process (the episode stream is sequential). The ``eval_*`` options
-come from the config and command line even with ``--ckpt_path`` (``MemnavCLI``). The policy
-acts through ``memnav.eval.agents.PolicyAgent`` over the module's ``MemoryAgent``, exactly as
-``python -m memnav.eval`` runs a checkpoint.
+Evaluation runs in one process (the episode stream is sequential); ``evaluation.shard`` /
+``num_shards`` split it into whole houses for several processes, pooled by
+``memnav.eval table``. The ``eval_*`` options come from the config and command line even
+with ``--ckpt_path`` (``MemnavCLI``). The policy acts through ``memnav.eval.agents.PolicyAgent``
+over the module's ``MemoryAgent``, exactly as ``python -m memnav.eval`` runs a checkpoint.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from memnav.atomic import write_json_atomic
 from memnav.envs.imagenav import ImageNavEnv
 from memnav.envs.render import CameraConfig
 from memnav.eval.agents import PolicyAgent
-from memnav.eval.harness import eval_config, run_episode
+from memnav.eval.harness import eval_config, run_episode, shard_range
 from memnav.eval.metrics import aggregate, as_json
 from memnav.eval.pictures import best_and_worst, memory_over_episodes
 from memnav.eval.table import markdown
@@ -43,8 +44,13 @@ class PolicyEvaluation:
                            max_steps=e.max_steps or self.task.max_steps, source=e.source)
 
     def _eval_loader(self, split: str) -> DataLoader:
-        cfg = self._eval_config(split)
-        return DataLoader(range(len(cfg.scenes) * cfg.episodes_per_scene), batch_size=None)
+        """Batches are stream positions: this shard's houses, ``EvalConfig.shard``."""
+        cfg, e = self._eval_config(split), self.evaluation
+        try:
+            part = shard_range(len(cfg.scenes), cfg.episodes_per_scene, e.shard, e.num_shards)
+        except ValueError as err:
+            raise ValueError(f"evaluation.shard/num_shards: {err}") from err
+        return DataLoader(part, batch_size=None)
 
     def _val_in_this_run(self) -> bool:
         """Validation runs for ``validate``, and during ``fit`` only with ``eval_during_fit``
@@ -74,9 +80,13 @@ class PolicyEvaluation:
         self._eval_agent = PolicyAgent(self.agent, greedy=e.greedy, seed=e.seed)
         self._eval_results: list[dict] = []
 
-    def _eval_step(self, k: int) -> None:
+    def _eval_step(self, position: int, batch_idx: int) -> None:
         env = self._eval_env
-        obs, info = env.reset(seed=self.evaluation.seed) if k == 0 else env.reset()
+        if batch_idx == 0:  # the stream restarts, this shard's first episode next
+            skip = {"skip": position} if position else None
+            obs, info = env.reset(seed=self.evaluation.seed, options=skip)
+        else:
+            obs, info = env.reset()
         self._eval_results.append(run_episode(self._eval_agent, env, obs, info))
 
     def _eval_end(self) -> None:
@@ -87,8 +97,10 @@ class PolicyEvaluation:
             for metric, est in row.items():
                 self.log(f"{split}/{group}/{metric}", est.mean)
         out = run_dir(self.trainer) / ("test" if self.trainer.testing else "validate")
+        e = self.evaluation
+        shard = {"shard": [e.shard, e.num_shards]} if e.num_shards > 1 else {}
         write_json_atomic(out / "episodes.json", {"split": split, "method": self.method_name(),
-                                                  "episodes": results})
+                                                  **shard, "episodes": results})
         text = markdown({self.method_name(): table})
         (out / "table.md").parent.mkdir(parents=True, exist_ok=True)
         (out / "table.md").write_text(text)
@@ -97,10 +109,11 @@ class PolicyEvaluation:
             pics["memory_png"] = str(memory_over_episodes(results, out / "memory.png"))
         source = self.evaluation.source
         where = f"scenes {source} (eval_source)" if source else f"{split} split"
+        where += f", shard {e.shard} of {e.num_shards}" if shard else ""
         print(f"\n{where}, {len(results)} episodes:\n{text}")
         for cb in self.trainer.callbacks:
             if isinstance(cb, RunSummary):
-                cb.extra.update({"split": split, "eval_source": source,
+                cb.extra.update({"split": split, "eval_source": source, **shard,
                                  "method": self.method_name(),
                                  "results": as_json(table), "episodes_json": str(out / "episodes.json"),
                                  "table_md": str(out / "table.md"), **pics})
@@ -111,7 +124,7 @@ class PolicyEvaluation:
 
     def validation_step(self, batch, batch_idx):
         if self._validating():
-            self._eval_step(batch_idx)
+            self._eval_step(batch, batch_idx)
 
     def on_validation_epoch_end(self):
         if self._validating():
@@ -121,7 +134,7 @@ class PolicyEvaluation:
         self._eval_begin("test")
 
     def test_step(self, batch, batch_idx):
-        self._eval_step(batch_idx)
+        self._eval_step(batch, batch_idx)
 
     def on_test_epoch_end(self):
         self._eval_end()
