@@ -19,7 +19,9 @@
 # Testing: TEST_SCENES test houses x TEST_EPISODES consecutive episodes (default 4 x 12; the
 # imitation issue's protocol is TEST_SCENES=8 TEST_EPISODES=50), TEST_MAX_STEPS steps (500) for
 # every method; the baselines add SPTM (stage 1's network), the goal-bearing walker with
-# RECIPE=bearing, and the best blind walkers tuned on the same episodes (blind.json).
+# RECIPE=bearing, and the best blind walkers tuned on the same episodes (blind.json). Each test
+# runs as TEST_SHARDS processes (default 2, one per core) over contiguous whole houses; the table
+# pools the shards, which are exactly one process's episodes.
 set -euo pipefail
 STAGE1=${1:?usage: [RECIPE=paper|cpu|il|bearing] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES] [SEED] [OUT]}
 MINUTES=${2:-8} SEED=${3:-0} OUT=${4:-runs/exp_cpu}
@@ -48,9 +50,18 @@ esac
 # the stream of TEST_SEED (which also seeds the test's sampled actions).
 TEST_SEED=0
 TEST_SCENES=${TEST_SCENES:-4} TEST_EPISODES=${TEST_EPISODES:-12} TEST_MAX_STEPS=${TEST_MAX_STEPS:-500}
+TEST_SHARDS=${TEST_SHARDS:-2}
 test_set=(--split test --scenes "$TEST_SCENES" --episodes-per-scene "$TEST_EPISODES" --size 64
           --max-steps "$TEST_MAX_STEPS" --seed "$TEST_SEED")
+shards=$(seq 0 $((TEST_SHARDS - 1)))
+# one thread per process when the shards share the cores
+[ "$TEST_SHARDS" -gt 1 ] && thread=(env OMP_NUM_THREADS=1 MKL_NUM_THREADS=1) || thread=()
 tables=()
+wait_all() {  # waits for every background shard; fails if any failed
+  local pid status=0
+  for pid in $(jobs -p); do wait "$pid" || status=$?; done
+  return "$status"
+}
 for variant in rl_baseline data_aug ep_memory lt_memory; do
   common=(--config configs/ppo/cpu.yaml --config "configs/ppo/variants/$variant.yaml"
           --model.model.reachability_checkpoint "$STAGE1" --seed_everything "$SEED"
@@ -69,18 +80,27 @@ for variant in rl_baseline data_aug ep_memory lt_memory; do
   $PY -m memnav.lit fit "${common[@]}" --trainer.max_steps -1 \
       --trainer.max_time "00:00:$(printf %02d "$MINUTES"):00"
   ckpt="$OUT/seed$SEED/ppo_${variant}_cpu/version_0/checkpoints/last.ckpt"
-  $PY -m memnav.lit test "${common[@]}" --ckpt_path "$ckpt" --model.evaluation.seed "$TEST_SEED" \
-      --model.evaluation.scenes "$TEST_SCENES" --model.evaluation.episodes_per_scene "$TEST_EPISODES" \
-      --model.evaluation.max_steps "$TEST_MAX_STEPS"
-  tables+=("$variant=$OUT/seed$SEED/ppo_${variant}_cpu/version_1/test/episodes.json")
+  for k in $shards; do
+    ${thread[@]+"${thread[@]}"} $PY -m memnav.lit test "${common[@]}" --ckpt_path "$ckpt" \
+        --model.evaluation.seed "$TEST_SEED" --model.evaluation.scenes "$TEST_SCENES" \
+        --model.evaluation.episodes_per_scene "$TEST_EPISODES" \
+        --model.evaluation.max_steps "$TEST_MAX_STEPS" --model.evaluation.shard "$k" \
+        --model.evaluation.num_shards "$TEST_SHARDS" --trainer.logger.init_args.version "test_shard$k" &
+    tables+=("$variant=$OUT/seed$SEED/ppo_${variant}_cpu/test_shard$k/test/episodes.json")
+  done
+  wait_all  # the next variant trains alone: its budget is wall time
 done
 methods=(random forward oracle sptm)
 baseline_extra=(--reachability-checkpoint "$STAGE1")
 if [ "${RECIPE:-paper}" = bearing ]; then
   methods+=(bearing) baseline_extra+=(--bearing-checkpoint "$BEARING")
 fi
-$PY -m memnav.eval baselines "${test_set[@]}" --methods "${methods[@]}" "${baseline_extra[@]}" \
-    --out "$OUT/seed$SEED/baselines"
+for k in $shards; do
+  ${thread[@]+"${thread[@]}"} $PY -m memnav.eval baselines "${test_set[@]}" --methods "${methods[@]}" \
+      "${baseline_extra[@]}" --shard "$k" --num-shards "$TEST_SHARDS" \
+      --out "$OUT/seed$SEED/baselines/shard$k" &
+  for m in "${methods[@]}"; do tables+=("$m=$OUT/seed$SEED/baselines/shard$k/$m/episodes.json"); done
+done
+wait_all
 $PY -m memnav.eval blind "${test_set[@]}" --out "$OUT/seed$SEED/blind.json"
-for m in "${methods[@]}"; do tables+=("$m=$OUT/seed$SEED/baselines/$m/episodes.json"); done
 $PY -m memnav.eval table --episodes "${tables[@]}" --out "$OUT/seed$SEED/table.md"

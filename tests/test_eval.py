@@ -88,6 +88,44 @@ def test_table_cli_pools_a_name_given_twice(tmp_path):
         main(["table", "--episodes", str(paths[0])])
 
 
+def _walk(difficulty, success, stopped, length, left, closest):
+    """An episode whose straight path ends ``left`` m from the goal after passing
+    ``closest`` m from it."""
+    trajectory = [[0.0, 5.0, 0.0]] + [[0.0, closest, 0.0]] * (length - 1) + [[0.0, left, 0.0]]
+    return {"difficulty": difficulty, "success": success, "stopped": stopped,
+            "episode_length": length, "distance_to_goal": left, "goal": [0.0, 0.0, 0.0],
+            "trajectory": trajectory}
+
+
+def test_failure_modes_by_hand(tmp_path, capsys):
+    from memnav.eval.__main__ import main
+    from memnav.eval.failures import closest_approach, failure_modes
+
+    eps = [_walk("easy", True, True, 20, 0.5, 0.5),
+           _walk("easy", False, True, 10, 2.0, 2.0),    # stopped short, never near
+           _walk("easy", False, True, 30, 3.0, 0.8),    # stopped short after passing near
+           _walk("easy", False, False, 500, 4.0, 4.0),  # step limit
+           _walk("hard", False, False, 500, 6.0, 0.9)]  # step limit, passed near
+    assert closest_approach(eps[2]) == pytest.approx(0.8)
+    modes = failure_modes(eps)
+    easy, hard, overall = modes["easy"], modes["hard"], modes["overall"]
+    assert list(modes) == ["easy", "hard", "overall"]
+    assert (easy["episodes"], easy["success"], easy["stopped short"], easy["step limit"]) == \
+        (4, 0.25, 0.5, 0.25)
+    assert easy["passed near"] == pytest.approx(1 / 3)  # of the 3 failures
+    assert easy["steps before stopping short"] == 20.0  # median of 10 and 30
+    assert easy["metres left at stopping short"] == 2.5
+    assert hard["passed near"] == 1.0 and math.isnan(hard["steps before stopping short"])
+    assert overall["episodes"] == 5 and overall["passed near"] == 0.5
+    assert failure_modes(eps, near=0.85)["overall"]["passed near"] == 0.25
+    path = tmp_path / "e.json"
+    path.write_text(json.dumps({"episodes": eps}))
+    main(["failures", "--episodes", f"A={path}", f"A={path}"])  # pooled: the same fractions
+    row = next(line for line in capsys.readouterr().out.splitlines()
+               if line.startswith("| A | easy |"))
+    assert row.split(" | ")[2:7] == ["8", "25.0 %", "50.0 %", "25.0 %", "33.3 %"]
+
+
 @pytest.fixture(scope="module")
 def blind_env():
     env = ImageNavEnv(eval_config("test", num_scenes=2, episodes_per_scene=4,

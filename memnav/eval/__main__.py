@@ -1,4 +1,4 @@
-"""``python -m memnav.eval {baselines,table,pictures,video,blind,curve,oracle}``.
+"""``python -m memnav.eval {baselines,table,failures,pictures,video,blind,curve,oracle}``.
 
 * ``baselines``: random, forward-only, oracle and SPTM on a split's episodes (the same
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
@@ -7,6 +7,7 @@
   the paper; ``memnav.eval.agents.BearingAgent``). ``--shard I --num-shards N`` runs the
   I-th of N groups of whole houses (one process per core), the same episodes as one process.
 * ``table``: one paper-style table from several ``episodes.json`` (``NAME=PATH``).
+* ``failures``: how the episodes of those files fail, per bin (``memnav.eval.failures``).
 * ``pictures``: best/worst trajectories and memory positions from an ``episodes.json``.
 * ``video``: an mp4 of one episode of a trained policy (or a baseline).
 * ``blind``: the best blind walkers (random / forward-only, frequencies tuned on the same
@@ -135,21 +136,39 @@ def _load_episodes(path: str) -> list[dict]:
         raise SystemExit(f"{path}: expected an episodes.json written by memnav ({e})")
 
 
-def table(args) -> str:
-    from memnav.eval.metrics import aggregate
-    from memnav.eval.table import markdown
-
-    pooled: dict[str, list[dict]] = {}  # a name given twice pools its files (e.g. seeds)
-    for item in args.episodes:
+def _pooled(items: list[str]) -> dict[str, list[dict]]:
+    """``NAME=PATH`` items as episodes per name: a name given twice pools its files (training
+    seeds, evaluation shards)."""
+    pooled: dict[str, list[dict]] = {}
+    for item in items:
         name, sep, path = item.partition("=")
         if not sep:
             raise SystemExit(f"--episodes {item!r}: expected NAME=PATH")
         pooled.setdefault(name, []).extend(_load_episodes(path))
-    text = markdown({name: aggregate(episodes) for name, episodes in pooled.items()})
-    if args.out:
-        Path(args.out).write_text(text)
+    return pooled
+
+
+def _write(text: str, out: str | None) -> str:
+    if out:
+        Path(out).write_text(text)
     print(text)
     return text
+
+
+def table(args) -> str:
+    from memnav.eval.metrics import aggregate
+    from memnav.eval.table import markdown
+
+    pooled = _pooled(args.episodes)
+    return _write(markdown({name: aggregate(eps) for name, eps in pooled.items()}), args.out)
+
+
+def failures(args) -> str:
+    from memnav.eval.failures import failure_modes, failures_markdown
+
+    pooled = _pooled(args.episodes)
+    return _write(failures_markdown({name: failure_modes(eps, args.near)
+                                     for name, eps in pooled.items()}), args.out)
 
 
 def pictures(args) -> None:
@@ -261,6 +280,12 @@ def main(argv: list[str] | None = None) -> None:
                         "episodes (e.g. training seeds; the intervals then treat repeats of "
                         "one test episode as independent)")
     t.add_argument("--out", default=None, help="also write the markdown here")
+    f = sub.add_parser("failures", help="how episodes fail, per bin: STOP short or step limit")
+    f.add_argument("--episodes", nargs="+", required=True, metavar="NAME=PATH",
+                   help="as for `table`: a NAME given more than once pools its files")
+    f.add_argument("--near", type=float, default=1.0,
+                   help="'passed near': a failure came this close (m, straight line)")
+    f.add_argument("--out", default=None, help="also write the markdown here")
     pi = sub.add_parser("pictures", help="trajectory and memory pictures")
     pi.add_argument("--episodes", required=True, help="an episodes.json")
     pi.add_argument("--out", required=True, help="directory")
@@ -304,7 +329,8 @@ def main(argv: list[str] | None = None) -> None:
     from memnav.envs import gl
 
     gl.select_backend()
-    commands = {"baselines": baselines, "table": table, "pictures": pictures, "video": video,
+    commands = {"baselines": baselines, "table": table, "failures": failures,
+                "pictures": pictures, "video": video,
                 "blind": blind, "curve": curve, "oracle": oracle}
     commands[args.which](args)
 
