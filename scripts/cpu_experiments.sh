@@ -69,9 +69,14 @@ for variant in rl_baseline data_aug ep_memory lt_memory; do
           --trainer.logger.init_args.name "ppo_${variant}_cpu"
           ${recipe[@]+"${recipe[@]}"})  # (bash < 4.4: an empty array is "unbound")
   if [ "${RECIPE:-paper}" = il ] || [ "${RECIPE:-paper}" = bearing ]; then
+    # these recipes cache frozen features, which needs augmentation off, also in the memory
+    # variants; data_aug keeps its augmentation, else it would be the RL baseline itself
+    augment=false
+    [ "$variant" = data_aug ] && augment=true
+    common+=(--model.model.augment "$augment")
     $PY -m memnav.lit fit --config configs/il/cpu.yaml --config "configs/ppo/variants/$variant.yaml" \
         ${il_extra[@]+"${il_extra[@]}"} \
-        --model.model.augment false --model.model.reachability_checkpoint "$STAGE1" \
+        --model.model.augment "$augment" --model.model.reachability_checkpoint "$STAGE1" \
         --model.model.encoder_checkpoint "$STAGE1" --seed_everything "$SEED" \
         --trainer.logger.init_args.save_dir "$OUT/seed$SEED" \
         --trainer.logger.init_args.name "il_${variant}_cpu"
