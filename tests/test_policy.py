@@ -1,6 +1,6 @@
 import torch
 
-from memnav.models.policy import ActorCritic, PolicyConfig
+from memnav.models.policy import ActorCritic, MemoryAttention, PolicyConfig, SlotTable
 
 SMALL = dict(backbone="small", hidden=64, action_embed=8, memory_dim=16, d_model=32,
              attention_layers=2, heads=4)
@@ -37,6 +37,44 @@ def test_masked_slots_have_no_effect():
     assert torch.allclose(a[0], b[0], atol=1e-5) and torch.allclose(a[1], b[1], atol=1e-5)
     assert torch.isfinite(empty[0]).all()  # an empty memory is fine (null slot)
     assert torch.all(a[3][~valid] == 0)
+
+
+def _reference_attention(m: MemoryAttention, z, memory, valid, kind):
+    """The layers as ``nn.MultiheadAttention`` computes them, over the slots as given."""
+    b = z.shape[0]
+    kv = torch.cat([m.null.expand(b, 1, -1), m.kv(memory) + m.type_embed(kind)], 1)
+    pad = torch.cat([torch.zeros(b, 1, dtype=torch.bool), ~valid], 1)
+    q = z.unsqueeze(1)
+    for attn, ff, n1, n2 in zip(m.attn, m.ff, m.n1, m.n2):
+        out, weights = attn(q, kv, kv, key_padding_mask=pad, need_weights=True)
+        q = n1(q + out)
+        q = n2(q + ff(q))
+    return q.squeeze(1), weights.squeeze(1)[:, 1:]
+
+
+def test_attention_over_a_slot_table_equals_multihead_attention_over_the_slots():
+    """Projecting each distinct slot once and gathering is ``nn.MultiheadAttention`` over
+    the gathered slots, in value and gradient (the same parameters: checkpoints carry over)."""
+    torch.manual_seed(0)
+    m = MemoryAttention(d_model=32, heads=4, layers=3, memory_dim=16)
+    b, s, u = 7, 5, 6
+    table = SlotTable(torch.randn(u, 16), torch.randint(0, 2, (u,)), torch.randint(0, u, (b, s)),
+                      torch.rand(b, s) < 0.6)
+    table.valid[0] = False  # an empty memory: only the null slot
+    z = torch.randn(b, 32, requires_grad=True)
+    emb, kind = table.emb[table.index], table.kind[table.index]
+    ref, ref_w = _reference_attention(m, z, emb, table.valid, kind)
+    (ref.sum() + ref_w.sum()).backward()
+    ref_grads = [z.grad.clone()] + [q.grad.clone() for q in m.parameters()]
+    for args in ((table,), (emb, table.valid, kind)):  # a table, and dense slots
+        z.grad = None
+        m.zero_grad()
+        out, w = m(z, *args)
+        assert torch.allclose(out, ref, atol=1e-5) and torch.allclose(w, ref_w, atol=1e-6)
+        (out.sum() + w.sum()).backward()
+        for g, r in zip([z.grad] + [q.grad for q in m.parameters()], ref_grads):
+            assert torch.allclose(g, r, atol=1e-5)
+    assert torch.all(w[~table.valid] == 0) and torch.allclose(w[0], torch.zeros(s))
 
 
 def test_sequence_recompute_equals_step_by_step():

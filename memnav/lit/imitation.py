@@ -44,6 +44,7 @@ from memnav.lit.options import EvalConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
 from memnav.models.agent import AgentConfig, MemoryAgent, join_goal_signals
 from memnav.models.memory import NoveltyMemory
+from memnav.models.policy import SlotTable
 
 
 @dataclass(frozen=True)
@@ -461,13 +462,12 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         feats[valid] = fv
         goal_feats = gf[col]
         memory = score = None
-        if "memory_index" in batch:
+        if "memory_index" in batch:  # each distinct (frame, slot kind) projected once
             idx = batch["memory_index"]
-            mask = idx >= 0
-            emb = c["emb"].to(dev)[idx.clamp(min=0)] * mask[..., None]
             kind = torch.zeros_like(idx)
             kind[..., agent.config.memory_config().episodic_capacity:] = 1
-            memory = (emb, mask, kind)
+            rows, index = torch.unique(idx.clamp(min=0) * 2 + kind, return_inverse=True)
+            memory = SlotTable(c["emb"][(rows // 2).cpu()].to(dev), rows % 2, index, idx >= 0)
         if agent.config.goal_reachability:
             e_obs = torch.zeros(T, B, c["emb"].shape[1], device=dev)
             e_obs[valid] = c["emb"][gv].to(dev)

@@ -12,6 +12,7 @@ learned null slot keeps attention defined when memory is empty), and the heads r
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -81,8 +82,26 @@ PAIR_FEATURES = 16
 """Features per (current view, goal view) pair of ``PolicyConfig.goal_fusion``."""
 
 
+class SlotTable(NamedTuple):
+    """Memory as distinct slots and, per step, which of them it holds: a training batch holds
+    a slot at every step after it was written, so its keys and values are computed once per
+    slot rather than once per step (``MemoryAttention``)."""
+
+    emb: torch.Tensor
+    """``(U, M)`` the distinct slots' embeddings."""
+    kind: torch.Tensor
+    """``(U,)`` long: 0 episodic, 1 long-term."""
+    index: torch.Tensor
+    """``([T,] B, S)`` long: the row of ``emb`` in each slot."""
+    valid: torch.Tensor
+    """``([T,] B, S)`` bool: the slot is filled."""
+
+
 class MemoryAttention(nn.Module):
-    """N layers of (multi-head attention over memory -> feed-forward), post-norm residuals."""
+    """N layers of (multi-head attention over memory -> feed-forward), post-norm residuals.
+
+    The memory is the keys' and values' input at every layer, so each layer projects each
+    distinct slot once and gathers; the parameters are ``nn.MultiheadAttention``'s."""
 
     def __init__(self, d_model: int, heads: int, layers: int, memory_dim: int, types: int = 2):
         super().__init__()
@@ -97,21 +116,57 @@ class MemoryAttention(nn.Module):
         self.n1 = nn.ModuleList(nn.LayerNorm(d_model) for _ in range(layers))
         self.n2 = nn.ModuleList(nn.LayerNorm(d_model) for _ in range(layers))
 
-    def forward(self, z: torch.Tensor, memory: torch.Tensor, valid: torch.Tensor,
-                kind: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``z`` (B, d), memory (B, S, M), valid (B, S) bool, kind (B, S) long ->
+    def forward(self, z: torch.Tensor, memory: torch.Tensor | SlotTable,
+                valid: torch.Tensor | None = None, kind: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``z`` (B, d) and either memory (B, S, M) with valid (B, S) bool and kind (B, S)
+        long, or a ``SlotTable`` with ``(B, S)`` index and valid ->
         (z^N (B, d), attention weights of the last layer over the S slots (B, S))."""
-        b = z.shape[0]
-        kv = self.kv(memory) + self.type_embed(kind)
-        kv = torch.cat([self.null.expand(b, 1, -1), kv], 1)
-        pad = torch.cat([torch.zeros(b, 1, dtype=torch.bool, device=z.device), ~valid], 1)
-        q = z.unsqueeze(1)
-        weights = None
+        shared = isinstance(memory, SlotTable)
+        if not shared:
+            b, s = valid.shape
+            index = torch.arange(b * s, device=z.device).view(b, s)
+            memory = SlotTable(memory.reshape(b * s, -1), kind.reshape(-1), index, valid)
+        b, u, d = z.shape[0], memory.emb.shape[0], z.shape[1]
+        rows = self.kv(memory.emb) + self.type_embed(memory.kind)
+        rows = torch.cat([rows, self.null[0]])  # the null slot is row u, first in every step
+        index = torch.cat([torch.full((b, 1), u, dtype=torch.long, device=z.device),
+                           memory.index], 1)
+        pad = torch.cat([torch.zeros(b, 1, dtype=torch.bool, device=z.device),
+                         ~memory.valid], 1)
+        q, weights = z, None
         for attn, ff, n1, n2 in zip(self.attn, self.ff, self.n1, self.n2):
-            out, weights = attn(q, kv, kv, key_padding_mask=pad, need_weights=True)
+            out, weights = _attend(attn, q, rows, index, pad, shared)
             q = n1(q + out)
             q = n2(q + ff(q))
-        return q.squeeze(1), weights.squeeze(1)[:, 1:]
+        return q, weights[:, 1:]
+
+
+def _attend(attn: nn.MultiheadAttention, q: torch.Tensor, rows: torch.Tensor,
+            index: torch.Tensor, pad: torch.Tensor, shared: bool
+            ) -> tuple[torch.Tensor, torch.Tensor]:
+    """``attn(q, kv, kv, key_padding_mask=pad)`` for one query per step, ``kv = rows[index]``,
+    projecting each row once. ``shared``: the steps share rows (a ``SlotTable``), so every
+    query is scored against every row by one matrix product and the weights are scattered
+    back onto the rows (dense products beat gathering (B, S, d) keys and values on a CPU).
+    Returns the output (B, d) and head-averaged weights (B, S)."""
+    b, d, h = q.shape[0], q.shape[1], attn.num_heads
+    wq, wk, wv = attn.in_proj_weight.chunk(3)
+    bq, bk, bv = attn.in_proj_bias.chunk(3)
+    qh = nn.functional.linear(q, wq, bq).view(b, h, d // h) * (d // h) ** -0.5
+    k = nn.functional.linear(rows, wk, bk).view(-1, h, d // h)
+    v = nn.functional.linear(rows, wv, bv).view(-1, h, d // h)
+    if shared:
+        at = index[:, None, :].expand(b, h, index.shape[1])
+        every = torch.einsum("bhe,uhe->bhu", qh, k)
+        p = torch.softmax(every.gather(2, at).masked_fill(pad[:, None, :], float("-inf")), -1)
+        mixed = torch.einsum("bhu,uhe->bhe", torch.zeros_like(every).scatter_add(2, at, p), v)
+    else:
+        k, v = k[index], v[index]  # (B, S, h, e)
+        p = torch.softmax(torch.einsum("bhe,bshe->bhs", qh, k)
+                          .masked_fill(pad[:, None, :], float("-inf")), -1)
+        mixed = torch.einsum("bhs,bshe->bhe", p, v)
+    return attn.out_proj(mixed.reshape(b, d)), p.mean(1)
 
 
 class ActorCritic(nn.Module):
@@ -191,7 +246,7 @@ class ActorCritic(nn.Module):
             state: LSTM (h, c) at the first step, each ``(layers, B, hidden)``.
             not_done: ``([T,] B)`` float, 0 where an episode starts (resets the LSTM).
             memory: optional (embeddings ``([T,] B, S, M)``, valid ``([T,] B, S)``,
-                kind ``([T,] B, S)``) as stored at act time.
+                kind ``([T,] B, S)``) as stored at act time, or the same as a ``SlotTable``.
             goal_score: ``([T,] B)`` R(x_t, goal) in [0, 1] (policies with ``goal_score``),
                 or ``([T,] B, K)`` with ``K = config.goal_signals`` (R first, if read, then
                 the goal-bearing network's outputs).
@@ -212,7 +267,10 @@ class ActorCritic(nn.Module):
                                                                           not_done))
             if goal_score is not None:
                 goal_score = goal_score.unsqueeze(0)
-            if memory is not None:
+            if isinstance(memory, SlotTable):
+                memory = memory._replace(index=memory.index.unsqueeze(0),
+                                         valid=memory.valid.unsqueeze(0))
+            elif memory is not None:
                 memory = tuple(m.unsqueeze(0) for m in memory)
             if features is not None:
                 features = tuple(f.unsqueeze(0) for f in features)
@@ -247,8 +305,13 @@ class ActorCritic(nn.Module):
         if self.attention is not None:
             if memory is None:
                 raise ValueError("this policy attends over memory: pass memory=(emb, valid, kind)")
-            emb, valid, kind = (m.flatten(0, 1) for m in memory)
-            z, weights = self.attention(self.z0(joint), emb, valid, kind)
+            if isinstance(memory, SlotTable):
+                slots = memory._replace(index=memory.index.flatten(0, 1),
+                                        valid=memory.valid.flatten(0, 1))
+                z, weights = self.attention(self.z0(joint), slots)
+            else:
+                emb, valid, kind = (m.flatten(0, 1) for m in memory)
+                z, weights = self.attention(self.z0(joint), emb, valid, kind)
             joint = torch.cat([joint, z], -1)
             weights = weights.view(t, b, -1)
         logits = self.actor(joint).view(t, b, -1)
