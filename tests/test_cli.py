@@ -154,6 +154,19 @@ def test_reach_benchmark_writes_its_json(tmp_path):
     assert r["cpu"]["pairs_per_s"] > 0 and r["cpu"]["no_augment_pairs_per_s"] > 0
 
 
+def test_attention_benchmark_writes_its_json(tmp_path):
+    from memnav.bench.__main__ import main
+
+    out = tmp_path / "attention.json"
+    main(["attention", "--steps", "64", "--slots", "5", "--distinct", "40", "--rounds", "2",
+          "--json", str(out)])
+    r = json.loads(out.read_text())
+    assert (r["steps"], r["slots"], r["distinct"]) == (64, 5, 40)
+    assert len(r["seconds"]["slot_table"]) == len(r["seconds"]["multihead"]) == 2
+    assert r["speedup"] == pytest.approx(r["best_seconds"]["multihead"]
+                                         / r["best_seconds"]["slot_table"])
+
+
 def test_train_benchmark_writes_its_json(tmp_path):
     config = tmp_path / "tiny_ppo.yaml"
     config.write_text(

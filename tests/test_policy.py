@@ -1,5 +1,6 @@
 import torch
 
+from memnav.bench.attention import multihead_reference
 from memnav.models.policy import ActorCritic, MemoryAttention, PolicyConfig, SlotTable
 
 SMALL = dict(backbone="small", hidden=64, action_embed=8, memory_dim=16, d_model=32,
@@ -39,19 +40,6 @@ def test_masked_slots_have_no_effect():
     assert torch.all(a[3][~valid] == 0)
 
 
-def _reference_attention(m: MemoryAttention, z, memory, valid, kind):
-    """The layers as ``nn.MultiheadAttention`` computes them, over the slots as given."""
-    b = z.shape[0]
-    kv = torch.cat([m.null.expand(b, 1, -1), m.kv(memory) + m.type_embed(kind)], 1)
-    pad = torch.cat([torch.zeros(b, 1, dtype=torch.bool), ~valid], 1)
-    q = z.unsqueeze(1)
-    for attn, ff, n1, n2 in zip(m.attn, m.ff, m.n1, m.n2):
-        out, weights = attn(q, kv, kv, key_padding_mask=pad, need_weights=True)
-        q = n1(q + out)
-        q = n2(q + ff(q))
-    return q.squeeze(1), weights.squeeze(1)[:, 1:]
-
-
 def test_attention_over_a_slot_table_equals_multihead_attention_over_the_slots():
     """Projecting each distinct slot once and gathering is ``nn.MultiheadAttention`` over
     the gathered slots, in value and gradient (the same parameters: checkpoints carry over)."""
@@ -63,7 +51,7 @@ def test_attention_over_a_slot_table_equals_multihead_attention_over_the_slots()
     table.valid[0] = False  # an empty memory: only the null slot
     z = torch.randn(b, 32, requires_grad=True)
     emb, kind = table.emb[table.index], table.kind[table.index]
-    ref, ref_w = _reference_attention(m, z, emb, table.valid, kind)
+    ref, ref_w = multihead_reference(m, z, emb, table.valid, kind)
     (ref.sum() + ref_w.sum()).backward()
     ref_grads = [z.grad.clone()] + [q.grad.clone() for q in m.parameters()]
     for args in ((table,), (emb, table.valid, kind)):  # a table, and dense slots

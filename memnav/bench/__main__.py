@@ -1,4 +1,5 @@
-"""Entry point: ``python -m memnav.bench {render,env,reach,train,scan,profile,gpu} [options]``."""
+"""Entry point: ``python -m memnav.bench {render,env,reach,train,attention,scan,profile,gpu}
+[options]``."""
 
 from __future__ import annotations
 
@@ -42,6 +43,13 @@ def main(argv: list[str] | None = None) -> None:
     t.add_argument("--device", default="auto", help="auto, cpu or cuda")
     t.add_argument("--seconds", type=float, default=5.0)
     t.add_argument("--batch", type=int, default=None, help="override the config's batch")
+    at = sub.add_parser("attention", help="memory attention on an imitation batch, "
+                                          "fwd + bwd, vs nn.MultiheadAttention")
+    at.add_argument("--json", default="runs/bench/attention.json", help="where to write results")
+    at.add_argument("--steps", type=int, default=3200, help="queries: T x B steps of a batch")
+    at.add_argument("--slots", type=int, default=20, help="memory slots per step")
+    at.add_argument("--distinct", type=int, default=1300, help="distinct slots in the batch")
+    at.add_argument("--rounds", type=int, default=3, help="alternating rounds (best kept)")
     tr = sub.add_parser("train", help="stage 2 (PPO) env steps/s and time shares")
     tr.add_argument("--json", default="runs/bench/train.json", help="where to write results")
     tr.add_argument("--config", nargs="+", default=None,
@@ -106,6 +114,10 @@ def main(argv: list[str] | None = None) -> None:
         from memnav.bench import env
 
         env.run(args)
+    elif args.which == "attention":
+        from memnav.bench import attention
+
+        attention.run(args)
     elif args.which == "gpu":
         from memnav.bench import gpu
 
