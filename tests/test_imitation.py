@@ -406,6 +406,59 @@ def test_training_reads_what_acting_read(stage1, bearing_ckpt, tmp_path):
     assert compared == cache["offsets"][-1] > 40
 
 
+@pytest.mark.parametrize("memory", ["episodic", "long_term"])
+def test_memory_replay_in_stretches_equals_each_stream_replayed_in_order(stage1, memory):
+    """Stepping each scene visit (long-term memory) or episode (episodic) as a column of its
+    own gives the memories of replaying every worker stream frame by frame, one at a time."""
+    import torch
+
+    from memnav.lit.expert_data import EpisodeRecord
+    from memnav.lit.imitation import ImitationModule
+    from memnav.models.memory import NoveltyMemory
+
+    module = ImitationModule(model=dict(backbone="small", size=16, hidden=16, head_hidden=16,
+                                        memory=memory, reachability_checkpoint=stage1,
+                                        augment=False))
+    rng = np.random.default_rng(0)
+    eps, start = [], 0
+    for rnd, stream in [(0, 0), (0, 1), (1, 0)]:  # scene a again after b is a new visit
+        for seq, scene in enumerate("aaba"):
+            n = int(rng.integers(3, 12))
+            eps.append(EpisodeRecord(len(eps), start, n, 0, scene, f"{scene}:{seq}", "easy",
+                                     [0.0, 0.0, 0.0], rnd, "", stream, seq, True, 1.0))
+            start += n
+    offsets = np.concatenate([[0], np.cumsum([e.length for e in eps])])
+    emb = torch.randn(start, module.agent.reach.embed_dim)
+    got = module._replay_memories(eps, offsets, emb)
+
+    cfg = module.agent.config.memory_config()
+    streams: dict = {}
+    for k, r in enumerate(eps):
+        streams.setdefault((r.round, r.stream), []).append(k)
+    expected = np.full_like(got, -1)
+    for ks in streams.values():
+        mem = NoveltyMemory(module.agent.reach, 1, cfg, "cpu")
+        names = ["episodic"] + (["long_term"] if cfg.long_term_capacity else [])
+        held = [np.full(b.capacity, -1) for b in mem._buffers()]
+        last = None
+        for k in ks:
+            for t in range(eps[k].length):
+                g = offsets[k] + t
+                switch = eps[k].scene_id != last
+                last = eps[k].scene_id
+                res = mem.step(None, torch.tensor([t == 0]), torch.tensor([switch]),
+                               embedding=emb[[g]])
+                held[0][:] = -1 if t == 0 else held[0]
+                if len(held) > 1 and switch:
+                    held[1][:] = -1
+                for h, name in zip(held, names):
+                    if res[f"{name}_stored"][0]:
+                        h[int(res[f"{name}_slot"][0])] = g
+                expected[g] = np.concatenate(held)
+    assert got.shape == (start, cfg.episodic_capacity + cfg.long_term_capacity)
+    assert (got >= 0).any() and np.array_equal(got, expected)
+
+
 def _collection(init: dict, group: str) -> dict:
     """What an imitation (``group`` "imitation", camera from ``model``) or goal-bearing
     (``group`` "bearing") config collects, and where."""

@@ -318,13 +318,21 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
                          emb: torch.Tensor) -> np.ndarray:
         """``(frames, slots)`` global indices of the frames each memory slot holds after
         observing each frame (-1: empty), from ``NoveltyMemory.step`` over every worker
-        stream in order, all streams stepped together."""
+        stream in order. A stream's memories start empty at each scene switch (long-term)
+        or episode (episodic only), so its stretches from one to the next are independent:
+        all of them are stepped together, one column each."""
         streams: dict[tuple[int, int], list[int]] = {}
         for k, r in enumerate(eps):
             streams.setdefault((r.round, r.stream), []).append(k)
-        cols = list(streams.values())
-        n = len(cols)
         cfg = self.agent.config.memory_config()
+        cols: list[list[int]] = []
+        for stream in streams.values():
+            for j, k in enumerate(stream):
+                if j == 0 or not cfg.long_term_capacity \
+                        or eps[k].scene_id != eps[stream[j - 1]].scene_id:
+                    cols.append([])
+                cols[-1].append(k)
+        n = len(cols)
         mem = NoveltyMemory(self.agent.reach, n, cfg, "cpu")
         bufs = [mem.episodic] + ([mem.long_term] if mem.long_term is not None else [])
         names = ("episodic", "long_term")
