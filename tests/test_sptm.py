@@ -64,10 +64,16 @@ def test_sptm_agent_runs_and_auto_stops(tmp_path):
                                   difficulties=("easy",),
                                   camera=CameraConfig(views=4, height=32, width=32)))
     agent = SPTMAgent(net, SPTMConfig(explore_steps=120, subsample=4), tmp_path)
+    rebuilt = SPTMAgent(net, SPTMConfig(explore_steps=120, subsample=4, follower_cache=0),
+                        tmp_path)
     try:
         results = run_episodes(agent, env, 3, seed=0)
+        again = run_episodes(rebuilt, env, 3, seed=0)
     finally:
         env.close()
+    # kept waypoint followers act as freshly built ones
+    assert agent.follower_hits > 0 and rebuilt.follower_hits == 0
+    assert [r["trajectory"] for r in results] == [r["trajectory"] for r in again]
     n_nodes, n_edges = next(iter(agent.graph_sizes.values()))
     assert n_nodes == 31 and n_edges >= 30  # 121 frames, every 4th; at least the temporal chain
     for r in results:  # the granted auto-stop: a STOP within 1 m is always a success

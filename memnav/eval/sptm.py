@@ -58,6 +58,9 @@ class SPTMConfig:
     """A waypoint counts as reached within this geodesic distance (m)."""
     auto_stop: float = 1.0
     """STOP automatically within this geodesic distance of the goal (paper's advantage)."""
+    follower_cache: int = 128
+    """Waypoint followers kept per scene, least recently used out (each costs two
+    fast-marching solves to build; 0: rebuilt at every replan)."""
     seed: int = 0
 
 
@@ -121,6 +124,7 @@ class SPTMAgent:
         self.compare = reach_compare(self.net)
         self.scene = None
         self.graph_sizes: dict[str, tuple[int, int]] = {}
+        self.follower_hits = 0  # replans served by a kept follower
 
     @torch.no_grad()
     def _embed(self, panos: np.ndarray) -> torch.Tensor:
@@ -138,6 +142,7 @@ class SPTMAgent:
         self.node_pose = traj.poses[keep]
         self.nodes = self._embed(traj.observations[keep])
         self.adj = build_graph(pairwise(self.compare, self.nodes), c)
+        self._followers: dict[int, ShortestPathFollower] = {}  # this scene's nodes
         self.graph_sizes[env.episode.scene_id] = (self.adj.shape[0], int(self.adj.nnz // 2))
 
     def reset(self, env, obs, info) -> None:
@@ -158,13 +163,26 @@ class SPTMAgent:
         if path is None:
             self.follower = None
             return
-        wp = path[min(self.config.lookahead, len(path) - 1)]
-        x, y = float(self.node_pose[wp][0]), float(self.node_pose[wp][1])
-        grid = env.scene.grid
-        field = grid.distance_field(x, y).filled(np.inf)
-        self.follower = ShortestPathFollower(grid, field, (x, y), env.config.motion.turn_angle,
-                                             stop_distance=self.config.waypoint_radius)
+        wp = int(path[min(self.config.lookahead, len(path) - 1)])
+        self.follower = self._follower(env, wp)
         self.at_goal_node = wp == self.goal_node
+
+    def _follower(self, env, node: int) -> ShortestPathFollower:
+        """The follower to node ``node``'s pose (stateless, so a kept one acts the same)."""
+        follower = self._followers.pop(node, None)
+        if follower is None:
+            x, y = float(self.node_pose[node][0]), float(self.node_pose[node][1])
+            grid = env.scene.grid
+            field = grid.distance_field(x, y).filled(np.inf)
+            follower = ShortestPathFollower(grid, field, (x, y), env.config.motion.turn_angle,
+                                            stop_distance=self.config.waypoint_radius)
+        else:
+            self.follower_hits += 1
+        if self.config.follower_cache > 0:
+            self._followers[node] = follower  # most recently used last
+            while len(self._followers) > self.config.follower_cache:
+                self._followers.pop(next(iter(self._followers)))
+        return follower
 
     def act(self, env, obs, info) -> int:
         if info["distance_to_goal"] < self.config.auto_stop:
