@@ -63,11 +63,12 @@ wait_all() {  # waits for every background shard; fails if any failed
   return "$status"
 }
 for variant in rl_baseline data_aug ep_memory lt_memory; do
+  # the recipe's config files before the run's name: a later --config overrides earlier flags
   common=(--config configs/ppo/cpu.yaml --config "configs/ppo/variants/$variant.yaml"
+          ${recipe[@]+"${recipe[@]}"}  # (bash < 4.4: an empty array is "unbound")
           --model.model.reachability_checkpoint "$STAGE1" --seed_everything "$SEED"
           --trainer.logger.init_args.save_dir "$OUT/seed$SEED"
-          --trainer.logger.init_args.name "ppo_${variant}_cpu"
-          ${recipe[@]+"${recipe[@]}"})  # (bash < 4.4: an empty array is "unbound")
+          --trainer.logger.init_args.name "ppo_${variant}_cpu")
   if [ "${RECIPE:-paper}" = il ] || [ "${RECIPE:-paper}" = bearing ]; then
     # these recipes cache frozen features, which needs augmentation off, also in the memory
     # variants; data_aug keeps its augmentation, else it would be the RL baseline itself

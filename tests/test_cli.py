@@ -247,6 +247,53 @@ def test_gpu_check_reports_the_overlapped_sampler_beside_the_sequential_one(tmp_
         "100 (overlapped, env_groups 2: 1.50x)")
 
 
+def test_cpu_experiment_script_runs_resolve_to_the_paths_it_reads(tmp_path):
+    """RECIPE=bearing scripts/cpu_experiments.sh, its commands recorded by a stand-in python:
+    parsed as LightningCLI parses them (``--print_config``), the clone writes where the
+    fine-tuning initialises from, the fine-tuning where the test restores from (a recipe
+    config after the run's name once renamed the runs), and data_aug keeps augmenting."""
+    import os
+    from pathlib import Path
+
+    import yaml
+
+    root = Path(__file__).parents[1]
+    log = tmp_path / "calls.jsonl"
+    fake = tmp_path / "python"
+    fake.write_text(f"#!{sys.executable}\nimport json, sys\n"
+                    "if sys.argv[1] == '-c':\n    print('runs/bearing.pt')\nelse:\n"
+                    f"    open({str(log)!r}, 'a').write(json.dumps(sys.argv[1:]) + '\\n')\n")
+    fake.chmod(0o755)
+    out = tmp_path / "out"
+    proc = subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", "0", str(out)],
+                          capture_output=True, text=True, timeout=60, cwd=root,
+                          env=dict(os.environ, PYTHON=str(fake), RECIPE="bearing"))
+    assert proc.returncode == 0, proc.stderr
+    calls = [json.loads(line) for line in log.read_text().splitlines()]
+    lit = [c for c in calls if c[:2] == ["-m", "memnav.lit"]]
+    assert len(lit) == 1 + 4 * 4  # the bearing stage, then per variant clone, fit, 2 test shards
+
+    def resolved(call: list[str]) -> dict:
+        proc = subprocess.run([sys.executable, *call, "--print_config"], capture_output=True,
+                              text=True, timeout=120, cwd=root)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return yaml.safe_load(proc.stdout)
+
+    def run_dir(cfg: dict) -> Path:
+        args = cfg["trainer"]["logger"]["init_args"]
+        return Path(args["save_dir"]) / args["name"]
+
+    clone, fit, test = [c for c in lit if "configs/ppo/variants/data_aug.yaml" in c][:3]
+    clone_cfg, fit_cfg = resolved(clone), resolved(fit)
+    assert clone_cfg["model"]["init_args"]["model"]["augment"] is True
+    assert fit_cfg["model"]["init_args"]["model"]["augment"] is True
+    assert fit_cfg["model"]["init_args"]["init_checkpoint"] == str(
+        run_dir(clone_cfg) / "version_0" / "checkpoints" / "last.ckpt")
+    assert run_dir(fit_cfg) == out / "seed0" / "ppo_data_aug_cpu"
+    assert test[test.index("--ckpt_path") + 1] == str(
+        run_dir(fit_cfg) / "version_0" / "checkpoints" / "last.ckpt")
+
+
 def test_paper_cluster_launcher_dry_run(tmp_path):
     import os
     import re
