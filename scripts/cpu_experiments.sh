@@ -21,11 +21,17 @@
 # every method; the baselines add SPTM (stage 1's network), the goal-bearing walker with
 # RECIPE=bearing, and the best blind walkers tuned on the same episodes (blind.json). Each test
 # runs as TEST_SHARDS processes (default 2, one per core) over contiguous whole houses; the table
-# pools the shards, which are exactly one process's episodes.
+# pools the shards, which are exactly one process's episodes. VARIANTS picks and orders the
+# variants (default: "rl_baseline data_aug ep_memory lt_memory").
 set -euo pipefail
 STAGE1=${1:?usage: [RECIPE=paper|cpu|il|bearing] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES] [SEED] [OUT]}
 MINUTES=${2:-8} SEED=${3:-0} OUT=${4:-runs/exp_cpu}
 PY=${PYTHON:-.venv/bin/python}
+VARIANTS=${VARIANTS:-rl_baseline data_aug ep_memory lt_memory}
+for variant in $VARIANTS; do  # before anything runs
+  [ -f "configs/ppo/variants/$variant.yaml" ] \
+    || { echo "VARIANTS: no configs/ppo/variants/$variant.yaml" >&2; exit 2; }
+done
 il_extra=()
 case ${RECIPE:-paper} in
   paper) recipe=() ;;
@@ -62,7 +68,7 @@ wait_all() {  # waits for every background shard; fails if any failed
   for pid in $(jobs -p); do wait "$pid" || status=$?; done
   return "$status"
 }
-for variant in rl_baseline data_aug ep_memory lt_memory; do
+for variant in $VARIANTS; do
   # the recipe's config files before the run's name: a later --config overrides earlier flags
   common=(--config configs/ppo/cpu.yaml --config "configs/ppo/variants/$variant.yaml"
           ${recipe[@]+"${recipe[@]}"}  # (bash < 4.4: an empty array is "unbound")

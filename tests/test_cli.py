@@ -294,6 +294,39 @@ def test_cpu_experiment_script_runs_resolve_to_the_paths_it_reads(tmp_path):
         run_dir(fit_cfg) / "version_0" / "checkpoints" / "last.ckpt")
 
 
+
+def test_cpu_experiment_script_runs_the_variants_asked_for(tmp_path):
+    """VARIANTS picks and orders the variants; an unknown one stops the script before any
+    stage runs, naming it."""
+    import os
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    log = tmp_path / "calls.jsonl"
+    fake = tmp_path / "python"
+    fake.write_text(f"#!{sys.executable}\nimport json, sys\n"
+                    "if sys.argv[1] == '-c':\n    print('runs/bearing.pt')\nelse:\n"
+                    f"    open({str(log)!r}, 'a').write(json.dumps(sys.argv[1:]) + '\\n')\n")
+    fake.chmod(0o755)
+
+    def run(variants: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", "0",
+                               str(tmp_path / "out")], capture_output=True, text=True,
+                              timeout=60, cwd=root, env=dict(os.environ, PYTHON=str(fake),
+                                                             RECIPE="bearing", VARIANTS=variants))
+
+    proc = run("ep_memory rl_baseline")
+    assert proc.returncode == 0, proc.stderr
+    calls = [json.loads(line) for line in log.read_text().splitlines()]
+    fits = [c for c in calls if c[:3] == ["-m", "memnav.lit", "fit"]]
+    order = [next(a for a in c if a.startswith("configs/ppo/variants/")) for c in fits[1:]]
+    assert order == ["configs/ppo/variants/ep_memory.yaml"] * 2 + [
+        "configs/ppo/variants/rl_baseline.yaml"] * 2  # the clone, then the fine-tuning
+    log.unlink()
+    proc = run("ep_memory lt_memroy")
+    assert proc.returncode == 2 and "lt_memroy" in proc.stderr, proc.stderr
+    assert not log.exists()
+
 def test_paper_cluster_launcher_dry_run(tmp_path):
     import os
     import re

@@ -25,6 +25,7 @@ from memnav.envs.oracle import follower_for
 from memnav.envs.render import CameraConfig, PanoramaRenderer
 from memnav.envs.scene import Scene
 from memnav.envs.scene_ids import SceneSplits
+from memnav.lru import LRU
 
 
 @dataclass(frozen=True)
@@ -138,7 +139,7 @@ class ImageNavEnv(gym.Env):
         self.render_mode = render_mode
         self._renderer: PanoramaRenderer | None = None  # created on first reset: no GL here
         self._scene: Scene | None = None
-        self._built: dict[str, Scene] = {}  # scene_cache, least recently used first
+        self._built: LRU[Scene] = LRU(max(1, self.config.scene_cache))
         self._file_episodes: dict[str, list[Episode]] | None = None
         if self.config.episodes_file:
             eps = load_episodes(self.config.episodes_file)
@@ -193,15 +194,13 @@ class ImageNavEnv(gym.Env):
 
     def _load_scene(self, scene_id: str) -> Scene:
         if self._scene is None or self._scene.scene_id != scene_id:
-            cached = self._built.pop(scene_id, None)
+            cached = self._built.get(scene_id)
             try:
                 self._scene = cached or Scene.load(scene_id, self.config.grid,
                                                    self.config.motion)
             except (ValueError, OSError) as e:
                 raise ValueError(f"scene {scene_id!r}: {e}") from e
-            self._built[scene_id] = self._scene  # most recently used last
-            while len(self._built) > max(1, self.config.scene_cache):
-                self._built.pop(next(iter(self._built)))
+            self._built.put(scene_id, self._scene)
             if self._renderer is not None:
                 self._renderer.set_model(self._scene.model, self._scene.data, self._scene.spec)
         if self._renderer is None and self.config.render_observations:

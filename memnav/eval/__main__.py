@@ -49,15 +49,20 @@ def _env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-steps", type=int, default=500, help="episode step limit")
 
 
-def _env(args, render: bool = True):
-    from memnav.envs.imagenav import ImageNavEnv
+def _env_config(args, render: bool = True):
     from memnav.envs.render import CameraConfig
     from memnav.eval.harness import eval_config
 
     cam = CameraConfig(views=args.views, height=args.size, width=args.size)
-    return ImageNavEnv(eval_config(args.split, args.scenes, args.episodes_per_scene,
-                                   tuple(args.difficulties), cam, max_steps=args.max_steps,
-                                   render_observations=render, source=args.source))
+    return eval_config(args.split, args.scenes, args.episodes_per_scene, tuple(args.difficulties),
+                       cam, max_steps=args.max_steps, render_observations=render,
+                       source=args.source)
+
+
+def _env(args, render: bool = True):
+    from memnav.envs.imagenav import ImageNavEnv
+
+    return ImageNavEnv(_env_config(args, render))
 
 
 def _reach_net(path: str | None):
@@ -101,14 +106,14 @@ def baselines(args) -> dict:
     out = Path(args.out)
     tables, summary = {}, {}
     shard = {"shard": [args.shard, args.num_shards]} if args.num_shards > 1 else {}
+    config = _env_config(args)  # every method runs the same episodes
+    try:
+        part = shard_range(len(config.scenes), config.episodes_per_scene, args.shard,
+                           args.num_shards)
+    except ValueError as e:
+        raise SystemExit(f"--shard/--num-shards: {e}") from e
     for name in args.methods:
         env = _env(args, render=name in ("sptm", "bearing"))  # the others never look
-        try:
-            part = shard_range(len(env.config.scenes), env.config.episodes_per_scene,
-                               args.shard, args.num_shards)
-        except ValueError as e:
-            env.close()
-            raise SystemExit(f"--shard/--num-shards: {e}") from e
         try:
             results = run_episodes(_agent(name, args), env, len(part), seed=args.seed,
                                    first=part.start)

@@ -17,6 +17,8 @@ from memnav.envs.episodes import DIFFICULTIES
 
 COLUMNS = ("episodes", "success", "stopped short", "step limit", "passed near",
            "steps before stopping short", "metres left at stopping short")
+PERCENT = frozenset(("success", "stopped short", "step limit", "passed near"))
+"""The columns that are fractions (written in percent)."""
 
 
 def closest_approach(episode: dict) -> float:
@@ -59,12 +61,14 @@ def failures_markdown(methods: dict[str, dict[str, dict[str, float]]]) -> str:
              "| --- | --- |" + " --- |" * len(COLUMNS)]
     for name, table in methods.items():
         for group, row in table.items():
-            cells = []
-            for c in COLUMNS:
-                v = row[c]
-                cells.append(str(int(v)) if c == "episodes" else "–" if np.isnan(v) else
-                             f"{100 * v:.1f} %" if c in ("success", "stopped short",
-                                                         "step limit", "passed near")
-                             else f"{v:.1f}")
+            cells = [_cell(c, row[c]) for c in COLUMNS]
             lines.append(f"| {name} | {group} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _cell(column: str, v: float) -> str:
+    if column == "episodes":
+        return str(int(v))
+    if np.isnan(v):
+        return "–"
+    return f"{100 * v:.1f} %" if column in PERCENT else f"{v:.1f}"

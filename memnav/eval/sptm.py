@@ -31,6 +31,7 @@ from scipy.sparse.csgraph import dijkstra
 from memnav.envs.motion import Action
 from memnav.envs.oracle import ShortestPathFollower
 from memnav.envs.random_walk import WalkConfig, collect, load
+from memnav.lru import LRU
 
 Compare = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 """``(B, D)`` queries x ``(N, D)`` nodes -> ``(B, N)`` reachability scores in [0, 1]."""
@@ -142,7 +143,7 @@ class SPTMAgent:
         self.node_pose = traj.poses[keep]
         self.nodes = self._embed(traj.observations[keep])
         self.adj = build_graph(pairwise(self.compare, self.nodes), c)
-        self._followers: dict[int, ShortestPathFollower] = {}  # this scene's nodes
+        self._followers: LRU[ShortestPathFollower] = LRU(c.follower_cache)  # scene's nodes
         self.graph_sizes[env.episode.scene_id] = (self.adj.shape[0], int(self.adj.nnz // 2))
 
     def reset(self, env, obs, info) -> None:
@@ -169,19 +170,16 @@ class SPTMAgent:
 
     def _follower(self, env, node: int) -> ShortestPathFollower:
         """The follower to node ``node``'s pose (stateless, so a kept one acts the same)."""
-        follower = self._followers.pop(node, None)
+        follower = self._followers.get(node)
         if follower is None:
             x, y = float(self.node_pose[node][0]), float(self.node_pose[node][1])
             grid = env.scene.grid
             field = grid.distance_field(x, y).filled(np.inf)
             follower = ShortestPathFollower(grid, field, (x, y), env.config.motion.turn_angle,
                                             stop_distance=self.config.waypoint_radius)
+            self._followers.put(node, follower)
         else:
             self.follower_hits += 1
-        if self.config.follower_cache > 0:
-            self._followers[node] = follower  # most recently used last
-            while len(self._followers) > self.config.follower_cache:
-                self._followers.pop(next(iter(self._followers)))
         return follower
 
     def act(self, env, obs, info) -> int:
