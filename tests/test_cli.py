@@ -247,6 +247,19 @@ def test_gpu_check_reports_the_overlapped_sampler_beside_the_sequential_one(tmp_
         "100 (overlapped, env_groups 2: 1.50x)")
 
 
+def _recording_python(tmp_path):
+    """A stand-in python for scripts/cpu_experiments.sh: it records each call's arguments as
+    a JSON line in the returned log, and answers the script's ``-c`` look-up of the bearing
+    checkpoint."""
+    log = tmp_path / "calls.jsonl"
+    fake = tmp_path / "python"
+    fake.write_text(f"#!{sys.executable}\nimport json, sys\n"
+                    "if sys.argv[1] == '-c':\n    print('runs/bearing.pt')\nelse:\n"
+                    f"    open({str(log)!r}, 'a').write(json.dumps(sys.argv[1:]) + '\\n')\n")
+    fake.chmod(0o755)
+    return fake, log
+
+
 def test_cpu_experiment_script_runs_resolve_to_the_paths_it_reads(tmp_path):
     """RECIPE=bearing scripts/cpu_experiments.sh, its commands recorded by a stand-in python:
     parsed as LightningCLI parses them (``--print_config``), the clone writes where the
@@ -258,12 +271,7 @@ def test_cpu_experiment_script_runs_resolve_to_the_paths_it_reads(tmp_path):
     import yaml
 
     root = Path(__file__).parents[1]
-    log = tmp_path / "calls.jsonl"
-    fake = tmp_path / "python"
-    fake.write_text(f"#!{sys.executable}\nimport json, sys\n"
-                    "if sys.argv[1] == '-c':\n    print('runs/bearing.pt')\nelse:\n"
-                    f"    open({str(log)!r}, 'a').write(json.dumps(sys.argv[1:]) + '\\n')\n")
-    fake.chmod(0o755)
+    fake, log = _recording_python(tmp_path)
     out = tmp_path / "out"
     proc = subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", "0", str(out)],
                           capture_output=True, text=True, timeout=60, cwd=root,
@@ -294,7 +302,6 @@ def test_cpu_experiment_script_runs_resolve_to_the_paths_it_reads(tmp_path):
         run_dir(fit_cfg) / "version_0" / "checkpoints" / "last.ckpt")
 
 
-
 def test_cpu_experiment_script_runs_the_variants_asked_for(tmp_path):
     """VARIANTS picks and orders the variants; an unknown one stops the script before any
     stage runs, naming it."""
@@ -302,12 +309,7 @@ def test_cpu_experiment_script_runs_the_variants_asked_for(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).parents[1]
-    log = tmp_path / "calls.jsonl"
-    fake = tmp_path / "python"
-    fake.write_text(f"#!{sys.executable}\nimport json, sys\n"
-                    "if sys.argv[1] == '-c':\n    print('runs/bearing.pt')\nelse:\n"
-                    f"    open({str(log)!r}, 'a').write(json.dumps(sys.argv[1:]) + '\\n')\n")
-    fake.chmod(0o755)
+    fake, log = _recording_python(tmp_path)
 
     def run(variants: str) -> subprocess.CompletedProcess:
         return subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", "0",
@@ -326,6 +328,7 @@ def test_cpu_experiment_script_runs_the_variants_asked_for(tmp_path):
     proc = run("ep_memory lt_memroy")
     assert proc.returncode == 2 and "lt_memroy" in proc.stderr, proc.stderr
     assert not log.exists()
+
 
 def test_paper_cluster_launcher_dry_run(tmp_path):
     import os
