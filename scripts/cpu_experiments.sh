@@ -22,7 +22,8 @@
 # RECIPE=bearing, and the best blind walkers tuned on the same episodes (blind.json). Each test
 # runs as TEST_SHARDS processes (default 2, one per core) over contiguous whole houses; the table
 # pools the shards, which are exactly one process's episodes. VARIANTS picks and orders the
-# variants (default: "rl_baseline data_aug ep_memory lt_memory").
+# variants (default: "rl_baseline data_aug ep_memory lt_memory"). BASELINES=0 skips the baselines
+# and blind walkers (a further seed: they do not depend on SEED); the table then has the variants.
 set -euo pipefail
 STAGE1=${1:?usage: [RECIPE=paper|cpu|il|bearing] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES] [SEED] [OUT]}
 MINUTES=${2:-8} SEED=${3:-0} OUT=${4:-runs/exp_cpu}
@@ -107,12 +108,14 @@ baseline_extra=(--reachability-checkpoint "$STAGE1")
 if [ "${RECIPE:-paper}" = bearing ]; then
   methods+=(bearing) baseline_extra+=(--bearing-checkpoint "$BEARING")
 fi
+[ "${BASELINES:-1}" = 0 ] && methods=()
 for k in $shards; do
+  [ ${#methods[@]} -eq 0 ] && break
   ${thread[@]+"${thread[@]}"} $PY -m memnav.eval baselines "${test_set[@]}" --methods "${methods[@]}" \
       "${baseline_extra[@]}" --shard "$k" --num-shards "$TEST_SHARDS" \
       --out "$OUT/seed$SEED/baselines/shard$k" &
   for m in "${methods[@]}"; do tables+=("$m=$OUT/seed$SEED/baselines/shard$k/$m/episodes.json"); done
 done
 wait_all
-$PY -m memnav.eval blind "${test_set[@]}" --out "$OUT/seed$SEED/blind.json"
+[ ${#methods[@]} -eq 0 ] || $PY -m memnav.eval blind "${test_set[@]}" --out "$OUT/seed$SEED/blind.json"
 $PY -m memnav.eval table --episodes "${tables[@]}" --out "$OUT/seed$SEED/table.md"

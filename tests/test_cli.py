@@ -330,6 +330,31 @@ def test_cpu_experiment_script_runs_the_variants_asked_for(tmp_path):
     assert not log.exists()
 
 
+def test_cpu_experiment_script_skips_the_baselines_for_a_further_seed(tmp_path):
+    """BASELINES=0 (a further seed) runs no baseline and no blind walker, and still tables the
+    variants' test shards; by default both run."""
+    import os
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    fake, log = _recording_python(tmp_path)
+
+    def evals(**extra: str) -> list[list[str]]:
+        proc = subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", "1",
+                               str(tmp_path / "out")], capture_output=True, text=True,
+                              timeout=60, cwd=root, env=dict(os.environ, PYTHON=str(fake),
+                                                             VARIANTS="ep_memory", **extra))
+        assert proc.returncode == 0, proc.stderr
+        calls = [json.loads(line) for line in log.read_text().splitlines()]
+        log.unlink()
+        return [c[2:] for c in calls if c[:2] == ["-m", "memnav.eval"]]
+
+    assert [c[0] for c in evals()] == ["baselines", "baselines", "blind", "table"]
+    table = evals(BASELINES="0")
+    assert [c[0] for c in table] == ["table"]
+    assert [a.split("=")[0] for a in table[0] if "episodes.json" in a] == ["ep_memory"] * 2
+
+
 def test_paper_cluster_launcher_dry_run(tmp_path):
     import os
     import re
