@@ -126,6 +126,66 @@ def test_failure_modes_by_hand(tmp_path, capsys):
     assert row.split(" | ")[2:7] == ["8", "25.0 %", "50.0 %", "25.0 %", "33.3 %"]
 
 
+def _outcomes(difficulty: str, successes: str, prefix: str = "e") -> list[dict]:
+    """One episode per character of ``successes`` ('1' success, '0' failure), ids in order."""
+    return [{"episode_id": f"{prefix}{difficulty}{k}", "difficulty": difficulty,
+             "success": c == "1"} for k, c in enumerate(successes)]
+
+
+def test_mcnemar_exact_p_by_hand():
+    from memnav.eval.paired import mcnemar_p
+
+    assert mcnemar_p(10, 0) == pytest.approx(2 / 2 ** 10)  # all ten discordant pairs one way
+    assert mcnemar_p(0, 10) == mcnemar_p(10, 0)
+    assert mcnemar_p(2, 1) == 1.0 and mcnemar_p(0, 0) == 1.0
+    assert mcnemar_p(5, 1) == pytest.approx(2 * (1 + 6) / 2 ** 6)  # P(X <= 1) twice, n = 6
+
+
+def test_paired_counts_only_the_discordant_episodes():
+    from memnav.eval.paired import pair_episodes, paired_counts
+
+    a = _outcomes("easy", "11100") + _outcomes("hard", "10")
+    b = _outcomes("easy", "10011") + _outcomes("hard", "01")
+    counts = paired_counts(pair_episodes(a, b[::-1]))  # pairing is by id, not by position
+    # hard + extra is left out: with extra absent it would repeat hard
+    assert list(counts) == ["easy", "hard", "easy + medium + hard", "overall"]
+    easy = counts["easy"]
+    assert (easy["episodes"], easy["A success"], easy["B success"]) == (5, 3, 3)
+    assert (easy["A only"], easy["B only"]) == (2, 2) and easy["p"] == 1.0
+    overall = counts["overall"]
+    assert (overall["episodes"], overall["A only"], overall["B only"]) == (7, 3, 3)
+    with pytest.raises(ValueError, match="B lacks 1 .* ehard1"):
+        pair_episodes(a, b[:-1])
+    with pytest.raises(ValueError, match="appears twice"):
+        pair_episodes(a + a[:1], b)
+
+
+def test_paired_cli_sums_the_seeds_and_pools_their_shards(tmp_path):
+    from memnav.eval.__main__ import main
+
+    runs = {"mem@0": _outcomes("easy", "1111100000"), "base@0": _outcomes("easy", "0000000000"),
+            "mem@1": _outcomes("easy", "1100000000"), "base@1": _outcomes("easy", "0011100000")}
+    args = []
+    for name, eps in runs.items():  # each seed's episodes in two shard files
+        for k, half in enumerate((eps[:5], eps[5:])):
+            path = tmp_path / f"{name}.{k}.json"
+            path.write_text(json.dumps({"episodes": half}))
+            args.append(f"{name}={path}")
+    out = tmp_path / "paired.json"
+    main(["paired", "--a", "mem", "--b", "base", "--episodes", *args, "--json", str(out)])
+    seeds = json.loads(out.read_text())["seeds"]
+    assert list(seeds) == ["0", "1", "all seeds"]
+    assert (seeds["0"]["easy"]["A only"], seeds["0"]["easy"]["B only"]) == (5, 0)
+    assert (seeds["1"]["easy"]["A only"], seeds["1"]["easy"]["B only"]) == (2, 3)
+    total = seeds["all seeds"]["easy"]
+    assert (total["episodes"], total["A only"], total["B only"]) == (20, 7, 3)
+    assert total["p"] == pytest.approx(2 * sum(math.comb(10, k) for k in range(4)) / 2 ** 10)
+    with pytest.raises(SystemExit, match="neither --a"):
+        main(["paired", "--a", "mem", "--b", "other", "--episodes", *args])
+    with pytest.raises(SystemExit, match="seeds differ"):
+        main(["paired", "--a", "mem", "--b", "base", "--episodes", *args[:-2]])
+
+
 @pytest.fixture(scope="module")
 def blind_env():
     env = ImageNavEnv(eval_config("test", num_scenes=2, episodes_per_scene=4,

@@ -1,4 +1,4 @@
-"""``python -m memnav.eval {baselines,table,failures,pictures,video,blind,curve,oracle}``.
+"""``python -m memnav.eval {baselines,table,failures,paired,pictures,video,blind,curve,oracle}``.
 
 * ``baselines``: random, forward-only, oracle and SPTM on a split's episodes (the same
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
@@ -8,6 +8,8 @@
   I-th of N groups of whole houses (one process per core), the same episodes as one process.
 * ``table``: one paper-style table from several ``episodes.json`` (``NAME=PATH``).
 * ``failures``: how the episodes of those files fail, per bin (``memnav.eval.failures``).
+* ``paired``: two methods episode by episode, per training seed (``METHOD@SEED=PATH``): the
+  episodes only one of them succeeded on, and McNemar's exact test (``memnav.eval.paired``).
 * ``pictures``: best/worst trajectories and memory positions from an ``episodes.json``.
 * ``video``: an mp4 of one episode of a trained policy (or a baseline).
 * ``blind``: the best blind walkers (random / forward-only, frequencies tuned on the same
@@ -176,6 +178,22 @@ def failures(args) -> str:
                                      for name, eps in pooled.items()}), args.out)
 
 
+def paired(args) -> str:
+    from memnav.eval.paired import compare, paired_markdown
+
+    runs: dict[str, dict[str, list[dict]]] = {args.a: {}, args.b: {}}
+    for name, episodes in _pooled(args.episodes).items():
+        method, _, seed = name.partition("@")
+        if method not in runs:
+            raise SystemExit(f"--episodes {name}=...: method {method!r} is neither --a {args.a!r} "
+                             f"nor --b {args.b!r}")
+        runs[method][seed or "0"] = episodes
+    result = compare(runs[args.a], runs[args.b])  # a ValueError names what does not pair
+    if args.json:
+        write_json_atomic(Path(args.json), {"a": args.a, "b": args.b, "seeds": result})
+    return _write(paired_markdown(result, args.a, args.b), args.out)
+
+
 def pictures(args) -> None:
     from memnav.eval.pictures import best_and_worst, memory_over_episodes
 
@@ -291,6 +309,14 @@ def main(argv: list[str] | None = None) -> None:
     f.add_argument("--near", type=float, default=1.0,
                    help="'passed near': a failure came this close (m, straight line)")
     f.add_argument("--out", default=None, help="also write the markdown here")
+    pa = sub.add_parser("paired", help="two methods episode by episode, per training seed")
+    pa.add_argument("--a", required=True, help="method A's name in --episodes")
+    pa.add_argument("--b", required=True, help="method B's name in --episodes")
+    pa.add_argument("--episodes", nargs="+", required=True, metavar="METHOD@SEED=PATH",
+                    help="a METHOD@SEED given more than once pools its files (test shards); "
+                         "seed k of A is paired with seed k of B (no @SEED: seed 0)")
+    pa.add_argument("--out", default=None, help="also write the markdown here")
+    pa.add_argument("--json", default=None, help="also write the counts here")
     pi = sub.add_parser("pictures", help="trajectory and memory pictures")
     pi.add_argument("--episodes", required=True, help="an episodes.json")
     pi.add_argument("--out", required=True, help="directory")
@@ -329,13 +355,15 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     if args.which == "curve":  # no GL needed
         return curve(args)
+    if args.which == "paired":  # nor here
+        return paired(args)
     if args.which == "oracle" and not args.render:  # no GL needed either
         return oracle(args)
     from memnav.envs import gl
 
     gl.select_backend()
     commands = {"baselines": baselines, "table": table, "failures": failures,
-                "pictures": pictures, "video": video,
+                "paired": paired, "pictures": pictures, "video": video,
                 "blind": blind, "curve": curve, "oracle": oracle}
     commands[args.which](args)
 
