@@ -117,5 +117,6 @@ for k in $shards; do
   for m in "${methods[@]}"; do tables+=("$m=$OUT/seed$SEED/baselines/shard$k/$m/episodes.json"); done
 done
 wait_all
-[ ${#methods[@]} -eq 0 ] || $PY -m memnav.eval blind "${test_set[@]}" --out "$OUT/seed$SEED/blind.json"
+[ ${#methods[@]} -eq 0 ] \
+  || $PY -m memnav.eval blind "${test_set[@]}" --out "$OUT/seed$SEED/blind.json"
 $PY -m memnav.eval table --episodes "${tables[@]}" --out "$OUT/seed$SEED/table.md"
