@@ -420,3 +420,32 @@ def test_baselines_cli_runs_the_bearing_walker(tmp_path, bearing_ckpt):
     assert all(1 <= e["episode_length"] <= 6 for e in data["episodes"])
     proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
     assert proc.returncode != 0 and "--bearing-checkpoint" in proc.stderr
+
+
+def test_pool_keeps_each_episode_once_without_its_lists(tmp_path):
+    from memnav.eval.__main__ import main
+
+    eps = _outcomes("easy", "1100")
+    for i, e in enumerate(eps):
+        e["trajectory"], e["spl"] = [[0.0, 0.0, 0.0]] * (i + 1), 0.5 * e["success"]
+    shards = []
+    for k, half in enumerate((eps[:2], eps[2:])):
+        shards.append(tmp_path / f"shard{k}.json")
+        shards[-1].write_text(json.dumps({"split": "test", "method": "mem", "episodes": half}))
+    out = tmp_path / "kept" / "mem.json"
+    main(["pool", "--episodes", *map(str, shards), "--out", str(out)])
+    kept = json.loads(out.read_text())
+    assert (kept["split"], kept["method"]) == ("test", "mem")
+    assert [e["episode_id"] for e in kept["episodes"]] == [e["episode_id"] for e in eps]
+    assert all("trajectory" not in e and "spl" in e for e in kept["episodes"])
+    # the pooled file pairs like the shards it came from
+    main(["paired", "--a", "mem", "--b", "base", "--episodes", f"mem={out}",
+          f"base={shards[0]}", f"base={shards[1]}", "--json", str(tmp_path / "p.json")])
+    easy = json.loads((tmp_path / "p.json").read_text())["seeds"]["0"]["easy"]
+    assert (easy["A success"], easy["A only"], easy["B only"]) == (2, 0, 0)
+    with pytest.raises(SystemExit, match="also in"):
+        main(["pool", "--episodes", str(shards[0]), str(shards[0]), "--out", str(out)])
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"split": "val", "method": "mem", "episodes": []}))
+    with pytest.raises(SystemExit, match="'val'"):
+        main(["pool", "--episodes", str(shards[0]), str(other), "--out", str(out)])

@@ -1,4 +1,4 @@
-"""``python -m memnav.eval {baselines,table,failures,paired,pictures,video,blind,curve,oracle}``.
+"""``python -m memnav.eval {baselines,table,failures,paired,pool,pictures,video,blind,curve,oracle}``.
 
 * ``baselines``: random, forward-only, oracle and SPTM on a split's episodes (the same
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
@@ -10,6 +10,9 @@
 * ``failures``: how the episodes of those files fail, per bin (``memnav.eval.failures``).
 * ``paired``: two methods episode by episode, per training seed (``METHOD@SEED=PATH``): the
   episodes only one of them succeeded on, and McNemar's exact test (``memnav.eval.paired``).
+* ``pool``: one run's test shards as one small file of per-episode scalars (no trajectories
+  or memory positions) that ``table``, ``failures`` and ``paired`` read: a run's results kept
+  in the repository outlive its ``runs/`` folder, so later seeds can be paired with it.
 * ``pictures``: best/worst trajectories and memory positions from an ``episodes.json``.
 * ``video``: an mp4 of one episode of a trained policy (or a baseline).
 * ``blind``: the best blind walkers (random / forward-only, frequencies tuned on the same
@@ -30,7 +33,7 @@ import json
 import sys
 from pathlib import Path
 
-from memnav.atomic import write_json_atomic
+from memnav.atomic import write_bytes_atomic, write_json_atomic
 from memnav.cli_errors import one_line_errors
 
 BASELINES = ("random", "forward", "oracle", "sptm")
@@ -194,6 +197,34 @@ def paired(args) -> str:
     return _write(paired_markdown(result, args.a, args.b), args.out)
 
 
+def pool(args) -> Path:
+    """The shards' episodes, each once, in one file; every list or dict field dropped."""
+    rows: list[dict] = []
+    seen: dict[str, str] = {}
+    method = split = None
+    for path in args.episodes:
+        try:
+            run = json.loads(Path(path).read_text())
+            episodes = run["episodes"]
+        except (OSError, ValueError, KeyError) as e:
+            raise SystemExit(f"{path}: expected an episodes.json written by memnav ({e})")
+        if method is not None and (run.get("method"), run.get("split")) != (method, split):
+            raise SystemExit(f"{path}: method {run.get('method')!r} on split {run.get('split')!r},"
+                             f" but {args.episodes[0]} has {method!r} on {split!r}")
+        method, split = run.get("method"), run.get("split")
+        for e in episodes:
+            if e["episode_id"] in seen:
+                raise SystemExit(f"{path}: episode {e['episode_id']} is also in "
+                                 f"{seen[e['episode_id']]}: pool shards, not repeats")
+            seen[e["episode_id"]] = path
+            rows.append({k: v for k, v in e.items() if not isinstance(v, (list, dict))})
+    head = json.dumps({"split": split, "method": method})[:-1]
+    text = head + ', "episodes": [\n' + ",\n".join(json.dumps(r) for r in rows) + "\n]}\n"
+    out = write_bytes_atomic(args.out, text.encode())  # one episode per line: diffs stay small
+    print(f"{out}: {len(rows)} episodes of {len(args.episodes)} file(s)")
+    return out
+
+
 def pictures(args) -> None:
     from memnav.eval.pictures import best_and_worst, memory_over_episodes
 
@@ -317,6 +348,10 @@ def main(argv: list[str] | None = None) -> None:
                          "seed k of A is paired with seed k of B (no @SEED: seed 0)")
     pa.add_argument("--out", default=None, help="also write the markdown here")
     pa.add_argument("--json", default=None, help="also write the counts here")
+    po = sub.add_parser("pool", help="a run's test shards as one small file to keep")
+    po.add_argument("--episodes", nargs="+", required=True, metavar="PATH",
+                    help="the shards' episodes.json (one method, one split, no repeats)")
+    po.add_argument("--out", required=True, help="the pooled file")
     pi = sub.add_parser("pictures", help="trajectory and memory pictures")
     pi.add_argument("--episodes", required=True, help="an episodes.json")
     pi.add_argument("--out", required=True, help="directory")
@@ -357,6 +392,8 @@ def main(argv: list[str] | None = None) -> None:
         return curve(args)
     if args.which == "paired":  # nor here
         return paired(args)
+    if args.which == "pool":  # nor here
+        return pool(args)
     if args.which == "oracle" and not args.render:  # no GL needed either
         return oracle(args)
     from memnav.envs import gl
