@@ -424,10 +424,13 @@ def test_baselines_cli_runs_the_bearing_walker(tmp_path, bearing_ckpt):
 
 def test_pool_keeps_each_episode_once_without_its_lists(tmp_path):
     from memnav.eval.__main__ import main
+    from memnav.eval.failures import failure_modes
 
     eps = _outcomes("easy", "1100")
-    for i, e in enumerate(eps):
-        e["trajectory"], e["spl"] = [[0.0, 0.0, 0.0]] * (i + 1), 0.5 * e["success"]
+    for i, e in enumerate(eps):  # the goal 3 m east of the start; episode i walks i m
+        e["trajectory"] = [[float(x), 0.0, 0.0] for x in range(i + 1)]
+        e.update(goal=[3.0, 0.0, 0.0], spl=0.5 * e["success"], stopped=True, episode_length=i,
+                 distance_to_goal=3.0 - i, memory_episodic=[[0.0, 0.0]] * i)
     shards = []
     for k, half in enumerate((eps[:2], eps[2:])):
         shards.append(tmp_path / f"shard{k}.json")
@@ -437,7 +440,12 @@ def test_pool_keeps_each_episode_once_without_its_lists(tmp_path):
     kept = json.loads(out.read_text())
     assert (kept["split"], kept["method"]) == ("test", "mem")
     assert [e["episode_id"] for e in kept["episodes"]] == [e["episode_id"] for e in eps]
-    assert all("trajectory" not in e and "spl" in e for e in kept["episodes"])
+    assert all("trajectory" not in e and "memory_episodic" not in e and e["goal"][0] == 3.0
+               for e in kept["episodes"])
+    assert [e["closest_approach"] for e in kept["episodes"]] == [3.0, 2.0, 1.0, 0.0]
+    # `failures` reads the same from the pooled file as from the shards' trajectories
+    assert failure_modes(kept["episodes"], near=0.5) == failure_modes(eps, near=0.5)
+    assert failure_modes(kept["episodes"], near=0.5)["easy"]["passed near"] == 0.5
     # the pooled file pairs like the shards it came from
     main(["paired", "--a", "mem", "--b", "base", "--episodes", f"mem={out}",
           f"base={shards[0]}", f"base={shards[1]}", "--json", str(tmp_path / "p.json")])

@@ -11,7 +11,8 @@
 * ``paired``: two methods episode by episode, per training seed (``METHOD@SEED=PATH``): the
   episodes only one of them succeeded on, and McNemar's exact test (``memnav.eval.paired``).
 * ``pool``: one run's test shards as one small file of per-episode scalars (no trajectories
-  or memory positions) that ``table``, ``failures`` and ``paired`` read: a run's results kept
+  or memory positions; a trajectory's closest approach to the goal is kept) that ``table``,
+  ``failures`` and ``paired`` read: a run's results kept
   in the repository outlive its ``runs/`` folder, so later seeds can be paired with it.
 * ``pictures``: best/worst trajectories and memory positions from an ``episodes.json``.
 * ``video``: an mp4 of one episode of a trained policy (or a baseline).
@@ -198,7 +199,10 @@ def paired(args) -> str:
 
 
 def pool(args) -> Path:
-    """The shards' episodes, each once, in one file; every list or dict field dropped."""
+    """The shards' episodes, each once, in one file: every scalar, the start and goal, and the
+    trajectory's closest approach to the goal instead of the trajectory (and no memories)."""
+    from memnav.eval.failures import closest_approach
+
     rows: list[dict] = []
     seen: dict[str, str] = {}
     method = split = None
@@ -217,7 +221,11 @@ def pool(args) -> Path:
                 raise SystemExit(f"{path}: episode {e['episode_id']} is also in "
                                  f"{seen[e['episode_id']]}: pool shards, not repeats")
             seen[e["episode_id"]] = path
-            rows.append({k: v for k, v in e.items() if not isinstance(v, (list, dict))})
+            row = {k: v for k, v in e.items()
+                   if k in ("start", "goal") or not isinstance(v, (list, dict))}
+            if "trajectory" in e:  # what `failures` reads of it
+                row["closest_approach"] = closest_approach(e)
+            rows.append(row)
     head = json.dumps({"split": split, "method": method})[:-1]
     text = head + ', "episodes": [\n' + ",\n".join(json.dumps(r) for r in rows) + "\n]}\n"
     out = write_bytes_atomic(args.out, text.encode())  # one episode per line: diffs stay small

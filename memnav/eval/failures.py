@@ -22,7 +22,13 @@ PERCENT = frozenset(("success", "stopped short", "step limit", "passed near"))
 
 
 def closest_approach(episode: dict) -> float:
-    """The smallest straight-line distance (m) between the trajectory and the goal."""
+    """The smallest straight-line distance (m) between the trajectory and the goal; without a
+    trajectory, the one ``python -m memnav.eval pool`` stored as ``closest_approach``."""
+    if "trajectory" not in episode:
+        if "closest_approach" not in episode:
+            raise ValueError(f"episode {episode.get('episode_id')}: neither a trajectory nor "
+                             "a closest_approach to tell how near it passed")
+        return float(episode["closest_approach"])
     path = np.asarray([p[:2] for p in episode["trajectory"]], dtype=float)
     return float(np.linalg.norm(path - np.asarray(episode["goal"][:2]), axis=1).min())
 
