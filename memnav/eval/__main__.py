@@ -1,4 +1,5 @@
-"""``python -m memnav.eval {baselines,table,failures,paired,pool,pictures,video,blind,curve,oracle}``.
+"""``python -m memnav.eval {baselines,table,failures,paired,pool,pictures,video,blind,curve,
+  oracle}``.
 
 * ``baselines``: random, forward-only, oracle and SPTM on a split's episodes (the same
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
@@ -12,8 +13,8 @@
   episodes only one of them succeeded on, and McNemar's exact test (``memnav.eval.paired``).
 * ``pool``: one run's test shards as one small file of per-episode scalars (no trajectories
   or memory positions; a trajectory's closest approach to the goal is kept) that ``table``,
-  ``failures`` and ``paired`` read: a run's results kept
-  in the repository outlive its ``runs/`` folder, so later seeds can be paired with it.
+  ``failures`` and ``paired`` read: a run's results kept in the repository outlive its
+  ``runs/`` folder, so later seeds can be paired with it.
 * ``pictures``: best/worst trajectories and memory positions from an ``episodes.json``.
 * ``video``: an mp4 of one episode of a trained policy (or a baseline).
 * ``blind``: the best blind walkers (random / forward-only, frequencies tuned on the same
@@ -140,11 +141,18 @@ def baselines(args) -> dict:
     return summary
 
 
-def _load_episodes(path: str) -> list[dict]:
+def _load_run(path: str) -> dict:
+    """An ``episodes.json`` whole (its ``episodes``, and ``method``/``split`` where written)."""
     try:
-        return json.loads(Path(path).read_text())["episodes"]
-    except (OSError, ValueError, KeyError) as e:
+        run = json.loads(Path(path).read_text())
+        run["episodes"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
         raise SystemExit(f"{path}: expected an episodes.json written by memnav ({e})")
+    return run
+
+
+def _load_episodes(path: str) -> list[dict]:
+    return _load_run(path)["episodes"]
 
 
 def _pooled(items: list[str]) -> dict[str, list[dict]]:
@@ -207,16 +215,12 @@ def pool(args) -> Path:
     seen: dict[str, str] = {}
     method = split = None
     for path in args.episodes:
-        try:
-            run = json.loads(Path(path).read_text())
-            episodes = run["episodes"]
-        except (OSError, ValueError, KeyError) as e:
-            raise SystemExit(f"{path}: expected an episodes.json written by memnav ({e})")
+        run = _load_run(path)
         if method is not None and (run.get("method"), run.get("split")) != (method, split):
             raise SystemExit(f"{path}: method {run.get('method')!r} on split {run.get('split')!r},"
                              f" but {args.episodes[0]} has {method!r} on {split!r}")
         method, split = run.get("method"), run.get("split")
-        for e in episodes:
+        for e in run["episodes"]:
             if e["episode_id"] in seen:
                 raise SystemExit(f"{path}: episode {e['episode_id']} is also in "
                                  f"{seen[e['episode_id']]}: pool shards, not repeats")
