@@ -16,6 +16,8 @@
 # collects the expert episodes every variant's imitation then reuses), then RECIPE=il with the
 # bearing network's prediction as a policy input (configs/il/bearing_cpu.yaml,
 # configs/il/finetune_bearing_cpu.yaml; MINUTES=14 as measured).
+# FINETUNE=hard (with RECIPE=il or bearing; not in the paper): the fine-tuning also sees hard
+# episodes, 250 steps long, and a STOP short of the goal costs 1 (configs/il/finetune_hard_cpu.yaml).
 # Testing: TEST_SCENES test houses x TEST_EPISODES consecutive episodes (default 4 x 12; the
 # imitation issue's protocol is TEST_SCENES=8 TEST_EPISODES=50), TEST_MAX_STEPS steps (500) for
 # every method; the baselines add SPTM (stage 1's network), the goal-bearing walker with
@@ -52,6 +54,12 @@ case ${RECIPE:-paper} in
                # sampled actions at test time: with STOP's prior at -2.5 an argmax never stops
                --model.evaluation.greedy false) ;;
   *) echo "RECIPE: expected 'paper', 'cpu', 'il' or 'bearing', got '$RECIPE'" >&2; exit 2 ;;
+esac
+case ${FINETUNE:-}:${RECIPE:-paper} in
+  :*) ;;
+  hard:il|hard:bearing) recipe+=(--config configs/il/finetune_hard_cpu.yaml) ;;
+  hard:*) echo "FINETUNE=hard: needs RECIPE=il or bearing, got '${RECIPE:-paper}'" >&2; exit 2 ;;
+  *) echo "FINETUNE: expected 'hard' or nothing, got '$FINETUNE'" >&2; exit 2 ;;
 esac
 # SEED seeds training only: every seed and every method is tested on the same held-out episodes,
 # the stream of TEST_SEED (which also seeds the test's sampled actions).

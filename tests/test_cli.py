@@ -355,6 +355,44 @@ def test_cpu_experiment_script_skips_the_baselines_for_a_further_seed(tmp_path):
     assert [a.split("=")[0] for a in table[0] if "episodes.json" in a] == ["ep_memory"] * 2
 
 
+def test_cpu_experiment_script_fine_tunes_on_hard_episodes(tmp_path):
+    """FINETUNE=hard: the fine-tuning (and only it, not the clone) sees hard episodes of 250
+    steps with a cost on a failed STOP, as LightningCLI resolves the recorded commands; with a
+    recipe that does not fine-tune a clone it is refused, naming the variable."""
+    import os
+    from pathlib import Path
+
+    import yaml
+
+    root = Path(__file__).parents[1]
+    fake, log = _recording_python(tmp_path)
+
+    def run(**extra: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", "0",
+                               str(tmp_path / "out")], capture_output=True, text=True,
+                              timeout=60, cwd=root, env=dict(os.environ, PYTHON=str(fake),
+                                                             VARIANTS="ep_memory", **extra))
+
+    assert run(RECIPE="bearing", FINETUNE="hard").returncode == 0
+    calls = [json.loads(line) for line in log.read_text().splitlines()]
+    clone, fit = [c for c in calls if c[:3] == ["-m", "memnav.lit", "fit"]][1:3]
+
+    def task(call: list[str]) -> dict:
+        proc = subprocess.run([sys.executable, *call, "--print_config"], capture_output=True,
+                              text=True, timeout=120, cwd=root)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return yaml.safe_load(proc.stdout)["model"]["init_args"]["task"]
+
+    fit_task, clone_task = task(fit), task(clone)
+    assert fit_task["difficulties"] == ["easy", "medium", "hard"]
+    assert (fit_task["max_steps"], fit_task["failed_stop_reward"]) == (250, -1.0)
+    assert "hard" not in clone_task["difficulties"] and clone_task["max_steps"] == 100
+    assert clone_task["failed_stop_reward"] == 0.0
+    for bad in (dict(RECIPE="paper", FINETUNE="hard"), dict(RECIPE="bearing", FINETUNE="long")):
+        proc = run(**bad)
+        assert proc.returncode == 2 and "FINETUNE" in proc.stderr
+
+
 def test_paper_cluster_launcher_dry_run(tmp_path):
     import os
     import re
