@@ -17,7 +17,8 @@
 # bearing network's prediction as a policy input (configs/il/bearing_cpu.yaml,
 # configs/il/finetune_bearing_cpu.yaml; MINUTES=14 as measured).
 # FINETUNE=hard (with RECIPE=il or bearing; not in the paper): the fine-tuning also sees hard
-# episodes, 250 steps long, and a STOP short of the goal costs 1 (configs/il/finetune_hard_cpu.yaml).
+# episodes, 250 steps long, and a STOP short of the goal costs 0.5
+# (configs/il/finetune_hard_cpu.yaml).
 # Testing: TEST_SCENES test houses x TEST_EPISODES consecutive episodes (default 4 x 12; the
 # imitation issue's protocol is TEST_SCENES=8 TEST_EPISODES=50), TEST_MAX_STEPS steps (500) for
 # every method; the baselines add SPTM (stage 1's network), the goal-bearing walker with

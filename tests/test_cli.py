@@ -375,7 +375,10 @@ def test_cpu_experiment_script_fine_tunes_on_hard_episodes(tmp_path):
 
     assert run(RECIPE="bearing", FINETUNE="hard").returncode == 0
     calls = [json.loads(line) for line in log.read_text().splitlines()]
-    clone, fit = [c for c in calls if c[:3] == ["-m", "memnav.lit", "fit"]][1:3]
+    fits = [c for c in calls if c[:3] == ["-m", "memnav.lit", "fit"]]
+    # picked by their base config, not by position: the clone's, then PPO's
+    clone, = [c for c in fits if c[c.index("--config") + 1] == "configs/il/cpu.yaml"]
+    fit, = [c for c in fits if c[c.index("--config") + 1] == "configs/ppo/cpu.yaml"]
 
     def task(call: list[str]) -> dict:
         proc = subprocess.run([sys.executable, *call, "--print_config"], capture_output=True,
@@ -385,7 +388,7 @@ def test_cpu_experiment_script_fine_tunes_on_hard_episodes(tmp_path):
 
     fit_task, clone_task = task(fit), task(clone)
     assert fit_task["difficulties"] == ["easy", "medium", "hard"]
-    assert (fit_task["max_steps"], fit_task["failed_stop_reward"]) == (250, -1.0)
+    assert (fit_task["max_steps"], fit_task["failed_stop_reward"]) == (250, -0.5)
     assert "hard" not in clone_task["difficulties"] and clone_task["max_steps"] == 100
     assert clone_task["failed_stop_reward"] == 0.0
     for bad in (dict(RECIPE="paper", FINETUNE="hard"), dict(RECIPE="bearing", FINETUNE="long")):
