@@ -167,6 +167,18 @@ def test_attention_benchmark_writes_its_json(tmp_path):
                                          / r["best_seconds"]["slot_table"])
 
 
+def test_augment_benchmark_writes_its_json(tmp_path):
+    from memnav.bench.__main__ import main
+
+    out = tmp_path / "augment.json"
+    main(["augment", "--views", "16", "--size", "16", "--rounds", "2", "--json", str(out)])
+    r = json.loads(out.read_text())
+    assert (r["views"], r["size"]) == (16, 16)
+    assert len(r["seconds"]["panorama_augment"]) == len(r["seconds"]["kornia_color_jitter"]) == 2
+    assert r["views_per_s"]["panorama_augment"] == pytest.approx(
+        16 / min(r["seconds"]["panorama_augment"]))
+
+
 def test_train_benchmark_writes_its_json(tmp_path):
     config = tmp_path / "tiny_ppo.yaml"
     config.write_text(

@@ -406,6 +406,55 @@ def test_training_reads_what_acting_read(stage1, bearing_ckpt, tmp_path):
     assert compared == cache["offsets"][-1] > 40
 
 
+def test_cached_augmented_draws_are_augmented_and_drawn_per_frame(stage1, tmp_path):
+    """``augment_copies``: K augmented per-view features of every frame and goal, the memory
+    embeddings of the un-augmented frames, and the batch reading one copy per frame: with
+    every copy set to the plain features, the logits are the un-augmented module's."""
+    import torch
+
+    from memnav.lit.imitation import ImitationModule
+
+    def module(augment: bool) -> ImitationModule:
+        torch.manual_seed(0)
+        return ImitationModule(
+            model=dict(backbone="small", size=16, hidden=32, head_hidden=32, memory="episodic",
+                       reachability_checkpoint=stage1, encoder_checkpoint=stage1,
+                       freeze_encoder=True, augment=augment),
+            imitation=dict(episodes=3, dagger_rounds=0, collect_workers=1,
+                           augment_copies=3, data_root=str(tmp_path)),
+            task=corridor_task(max_steps=30), workers=dict(vector_context="sync"))
+
+    plain, aug = module(False), module(True)
+    for m in (plain, aug):
+        m.collect(0)
+        m._cache = m._build_cache()
+        m.agent.eval()
+    p, a = plain._cache, aug._cache
+    n, v, d = p["feats"].shape  # no augmentation: the option is ignored
+    assert a["feats"].shape == (n, 3, v, d)
+    assert a["goal_feats"].shape == (len(p["episodes"]), 3, v, d)
+    scale = p["feats"].abs().mean()
+    for k in range(3):
+        assert (a["feats"][:, k] - p["feats"]).abs().mean() > 0.02 * scale  # augmented
+        assert (a["feats"][:, k] - a["feats"][:, (k + 1) % 3]).abs().mean() > 0.02 * scale
+    torch.testing.assert_close(a["emb"], p["emb"])  # memories read what acting reads
+    np.testing.assert_array_equal(a["memory"], p["memory"])
+    batch = aug._batch(list(range(len(a["episodes"]))))
+    assert "rgb" not in batch  # nothing is re-encoded per batch
+    with torch.no_grad():
+        torch.manual_seed(1)
+        one = aug.forward_batch(batch)
+        torch.manual_seed(2)
+        other = aug.forward_batch(batch)
+        assert (one - other).abs().max() > 1e-4  # each batch draws its copies anew
+        a["feats"] = p["feats"].unsqueeze(1).expand(-1, 3, -1, -1).clone()
+        a["goal_feats"] = p["goal_feats"].unsqueeze(1).expand(-1, 3, -1, -1).clone()
+        aug.load_state_dict(plain.state_dict())
+        torch.testing.assert_close(aug.forward_batch(batch),
+                                   plain.forward_batch(plain._batch(list(range(len(
+                                       p["episodes"]))))))
+
+
 @pytest.mark.parametrize("memory", ["episodic", "long_term"])
 def test_memory_replay_in_stretches_equals_each_stream_replayed_in_order(stage1, memory):
     """Stepping each scene visit (long-term memory) or episode (episodic) as a column of its
@@ -556,3 +605,40 @@ def test_resuming_at_a_round_boundary_collects_the_next_round(tmp_path):
     assert set(resumed.rounds) == {0, 1}
     assert {r.round for r in resumed.episodes()} == {0, 1}
     assert [p["round"] for p in resumed.curve] == [0, 1]
+
+
+def test_a_fit_cut_inside_a_round_marks_it_incomplete_and_a_resume_completes_it(tmp_path):
+    """``trainer.max_time`` stopping a fit one epoch into DAgger round 1: the curve keeps that
+    round, marked incomplete with its epoch count, and warns; resumed, round 1 is recorded
+    once, complete."""
+    from memnav.lit.imitation import ImitationModule
+
+    class StopAfter(L.Callback):  # what Lightning's Timer does when max_time runs out
+        def on_train_epoch_end(self, trainer, pl_module):
+            if trainer.current_epoch == 2:
+                trainer.should_stop = True
+
+    def module() -> ImitationModule:
+        return ImitationModule(
+            model=dict(backbone="small", size=16, hidden=16, head_hidden=16, augment=False),
+            imitation=dict(episodes=3, dagger_rounds=1, dagger_episodes=2, epochs_per_round=2,
+                           collect_workers=1, data_root=str(tmp_path)),
+            task=corridor_task(max_steps=20), workers=dict(vector_context="sync"))
+
+    def trainer(callbacks) -> L.Trainer:
+        return L.Trainer(max_epochs=-1, accelerator="cpu", logger=False, callbacks=callbacks,
+                         enable_checkpointing=False, enable_progress_bar=False,
+                         enable_model_summary=False)
+
+    cut, t = module(), trainer([StopAfter()])
+    with pytest.warns(UserWarning, match="inside DAgger round 1 after 1 of its 2 epochs"):
+        t.fit(cut)
+    assert [p["round"] for p in cut.curve] == [0, 1]
+    assert "complete" not in cut.curve[0]
+    assert cut.curve[1]["complete"] is False and cut.curve[1]["epochs_trained"] == 1
+    assert cut.curve[1]["frames"] == cut.dataset_frames() > cut.curve[0]["frames"]
+    t.save_checkpoint(tmp_path / "cut.ckpt")  # holds the incomplete point
+    resumed = module()
+    trainer([]).fit(resumed, ckpt_path=str(tmp_path / "cut.ckpt"))
+    assert [p["round"] for p in resumed.curve] == [0, 1]
+    assert "complete" not in resumed.curve[1]

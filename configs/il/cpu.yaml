@@ -56,6 +56,8 @@ model:
       seed: 0
       val_episodes: 40
       aux_coef: 0.0  # > 0 with model.aux_head: regress where the goal lies (not in the paper)
+      augment_copies: 4  # data_aug with a frozen encoder: 4 augmented draws per frame, encoded
+                         # once (not in the paper; fresh draws every batch cost ~8 min an epoch)
     task:
       train_scenes: 24
       episodes_per_scene: 50

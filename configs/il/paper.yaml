@@ -56,6 +56,7 @@ model:
       seed: 0
       val_episodes: 200
       aux_coef: 0.0  # > 0 with model.aux_head: regress where the goal lies (not in the paper)
+      augment_copies: 0  # fresh augmented draws every batch (the encoder trains here)
     task:
       train_scenes: 72
       episodes_per_scene: 200

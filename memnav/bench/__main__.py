@@ -1,5 +1,5 @@
-"""Entry point: ``python -m memnav.bench {render,env,reach,train,attention,scan,profile,gpu}
-[options]``."""
+"""Entry point: ``python -m memnav.bench
+{render,env,reach,train,attention,augment,scan,profile,gpu} [options]``."""
 
 from __future__ import annotations
 
@@ -50,6 +50,12 @@ def main(argv: list[str] | None = None) -> None:
     at.add_argument("--slots", type=int, default=20, help="memory slots per step")
     at.add_argument("--distinct", type=int, default=1300, help="distinct slots in the batch")
     at.add_argument("--rounds", type=int, default=3, help="alternating rounds (best kept)")
+    au = sub.add_parser("augment", help="per-view augmentation views/s vs kornia's "
+                                        "ColorJitter")
+    au.add_argument("--json", default="runs/bench/augment.json", help="where to write results")
+    au.add_argument("--views", type=int, default=3200, help="views in the batch")
+    au.add_argument("--size", type=int, default=64, help="pixels per view side")
+    au.add_argument("--rounds", type=int, default=3, help="alternating rounds (best kept)")
     tr = sub.add_parser("train", help="stage 2 (PPO) env steps/s and time shares")
     tr.add_argument("--json", default="runs/bench/train.json", help="where to write results")
     tr.add_argument("--config", nargs="+", default=None,
@@ -118,6 +124,10 @@ def main(argv: list[str] | None = None) -> None:
         from memnav.bench import attention
 
         attention.run(args)
+    elif args.which == "augment":
+        from memnav.bench import augment
+
+        augment.run(args)
     elif args.which == "gpu":
         from memnav.bench import gpu
 

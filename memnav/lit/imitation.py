@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass
 import lightning as L
 import numpy as np
 import torch
+from lightning.pytorch.utilities import rank_zero_warn
 from torch.utils.data import DataLoader, IterableDataset
 
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
@@ -98,6 +99,12 @@ class ImitationConfig:
     """Weight of a regression of the agent's ``aux_head`` onto where the goal lies
     (``goal_vectors``, from the dataset's exact poses; privileged, training only; 0: off;
     needs ``model.aux_head``). Not in the paper."""
+    augment_copies: int = 0
+    """Where augmentation meets a frozen encoder: per-view features of this many augmented
+    draws of every frame (and goal), computed once and kept; each batch takes one draw per
+    frame, a goal's one per episode (0: augment and encode afresh every batch; ignored where
+    nothing augments or the encoder trains). Not in the paper: K draws instead of one per
+    epoch, K times the feature memory (4 KiB per frame and draw at 4 x 256 floats)."""
 
     def __post_init__(self):
         for name in ("episodes", "epochs_per_round", "batch_size",
@@ -106,6 +113,8 @@ class ImitationConfig:
                 raise ValueError(f"imitation.{name}: must be >= 1, got {getattr(self, name)}")
         if self.dagger_rounds < 0 or self.dagger_episodes < 0 or self.val_episodes < 0:
             raise ValueError("imitation.dagger_rounds, dagger_episodes, val_episodes: >= 0")
+        if self.augment_copies < 0:
+            raise ValueError(f"imitation.augment_copies: must be >= 0, got {self.augment_copies}")
         beta_schedule(1, self.beta)
         if not 0.0 <= self.prev_action_dropout < 1.0:
             raise ValueError(f"imitation.prev_action_dropout: expected [0, 1), got "
@@ -211,6 +220,13 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
     def policy(self):
         return self.agent.policy
 
+    @property
+    def _copies(self) -> int:
+        """Cached augmented draws per frame: ``augment_copies`` where it applies, else 0."""
+        a = self.agent
+        applies = a.augment.enabled and a.policy.config.freeze_encoder
+        return self.il.augment_copies if applies else 0
+
     def method_name(self) -> str:
         return super().method_name() + " [imitation]"
 
@@ -267,7 +283,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
     def _build_cache(self) -> dict:
         """Per-frame inputs that do not change during training: a global frame order, the
         frozen stage-1 embeddings and the memory contents as frame indices (replayed in
-        stream order), frozen features where the encoder is frozen and nothing augments.
+        stream order), frozen features where the encoder is frozen and nothing augments (or
+        ``augment_copies`` augmented draws of them).
         Each episode's frames are encoded once per run (``_encoded``), not once per round."""
         ds, eps = self.dataset, self.episodes()
         offsets = np.cumsum([0] + [r.length for r in eps])
@@ -288,8 +305,9 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
     def _encoded(self, rec: EpisodeRecord) -> dict[str, torch.Tensor]:
         """One episode's frozen encodings (computed on first use, kept for the run): stage-1
         embeddings of its frames and goal (``emb``, ``goal_emb``) where the agent has a
-        stage-1 network, per-view features (``feats``, ``goal_feats``) where it caches them,
-        the goal-bearing network's prediction at every frame (``bearing``) where it has one."""
+        stage-1 network, per-view features (``feats``, ``goal_feats``) where it caches them
+        (``(L, K, V, D)`` and ``(K, V, D)`` for ``augment_copies`` K), the goal-bearing
+        network's prediction at every frame (``bearing``) where it has one."""
         store = self._encodings
         if rec.n in store:
             return store[rec.n]
@@ -302,8 +320,15 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         if agent.caches_features:
             out["feats"] = agent.policy.encode_views(frames).cpu()
             out["goal_feats"] = agent.policy.encode_views(goal)[0].cpu()
+        elif self._copies:  # the memories still read un-augmented frames, as acting does
+            draws = [(agent.policy.encode_views(agent._augmented(frames)).cpu(),
+                      agent.policy.encode_views(agent._augmented(goal))[0].cpu())
+                     for _ in range(self._copies)]
+            out["feats"] = torch.stack([f for f, _ in draws], 1)
+            out["goal_feats"] = torch.stack([g for _, g in draws])
         if agent.reach is not None:
-            if "feats" in out and agent._shares_g():  # g(x) is the sum of its views' features
+            # g(x) is the sum of x's per-view features (un-augmented ones)
+            if "feats" in out and not self._copies and agent._shares_g():
                 out["emb"], out["goal_emb"] = out["feats"].sum(1), out["goal_feats"].sum(0)
             else:
                 out["emb"] = agent.reach.embed(frames).cpu()
@@ -460,7 +485,10 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         gv = batch["global"][valid].cpu()
         eps = batch["episodes"].cpu()
         col = batch["goal_index"]  # (T, B): the column's episode, for its goal
-        if "feats" in c:
+        if "feats" in c and self._copies:  # one of the cached augmented draws each
+            fv = c["feats"][gv, torch.randint(self._copies, (len(gv),))].to(dev)
+            gf = c["goal_feats"][eps, torch.randint(self._copies, (len(eps),))].to(dev)
+        elif "feats" in c:
             fv = c["feats"][gv].to(dev)
             gf = c["goal_feats"][eps].to(dev)
         else:
@@ -529,15 +557,40 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             point.update(self.val_point())
             self.log("val/success", point["val_success"])
             self.log("val/spl", point["val_spl"])
+        # a resumed run finishes the round an earlier, cut-short run recorded as incomplete
+        self.curve = [p for p in self.curve if p["round"] != round_]
         self.curve.append(point)
         print(f"imitation round {round_} trained: {point}")
+        self._publish_curve()
+        if round_ >= self.il.dagger_rounds:
+            self.trainer.should_stop = True
+
+    def on_train_end(self):
+        """A fit stopped inside a round (``trainer.max_time``, ``max_steps``) records that
+        round marked incomplete, with the epochs it had, and warns: the curve in summary.json
+        never drops a round silently while ``frames_total`` counts its data."""
+        recorded = {p["round"] for p in self.curve}
+        missing = [r for r in sorted(self.rounds) if r not in recorded]
+        if not missing:
+            return
+        round_, e = missing[-1], self.il.epochs_per_round
+        done = self.trainer.fit_loop.epoch_progress.current.completed - round_ * e
+        point = {"round": round_, "frames": self.dataset_frames(),
+                 "train_accuracy": _float(self.trainer.callback_metrics.get("train/accuracy")),
+                 "complete": False, "epochs_trained": max(0, min(e, done)),
+                 "epochs_per_round": e}
+        self.curve.append(point)
+        rank_zero_warn(f"imitation: fit stopped inside DAgger round {round_} after "
+                       f"{point['epochs_trained']} of its {e} epochs (trainer.max_time or "
+                       "max_steps?); its curve point is marked complete=false")
+        self._publish_curve()
+
+    def _publish_curve(self) -> None:
         for cb in self.trainer.callbacks:  # into summary.json (written when fit ends)
             if isinstance(cb, RunSummary):
                 cb.extra.update({"imitation_curve": list(self.curve),
                                  "frames_total": self.dataset_frames(),
                                  "dataset": str(self.dataset.path)})
-        if round_ >= self.il.dagger_rounds:
-            self.trainer.should_stop = True
 
     def val_point(self) -> dict[str, float]:
         """Greedy success and SPL on the first ``val_episodes`` val-split episodes."""
