@@ -254,6 +254,7 @@ class _LossLog(L.Callback):
         self.losses.append(float(outputs["loss"]))
 
 
+@pytest.mark.timeout(600)  # two 100-epoch fits: 256 s beside one other job on a slowed 2-core VM
 def test_a_short_imitation_fit_navigates_the_corridor_house(tmp_path):
     """The loss falls, and greedy success on the imitated episodes, acting on its own, is
     far above the best blind walker's; with labels one step late, it is not. (Success on
