@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import datetime as _dt
 import platform
-import time
 
 import torch
 
-from memnav.bench.report import report
+from memnav.bench.report import alternating, report
 from memnav.models.policy import MemoryAttention, PolicyConfig, SlotTable
 
 
@@ -35,12 +34,9 @@ def multihead_reference(m: MemoryAttention, z: torch.Tensor, memory: torch.Tenso
     return q.squeeze(1), weights.squeeze(1)[:, 1:]
 
 
-def _seconds_per_call(fn, rounds: int) -> float:
-    t0 = time.perf_counter()
-    for _ in range(rounds):
-        out, w = fn()
-        (out.sum() + w.sum()).backward()
-    return (time.perf_counter() - t0) / rounds
+def _forward_backward(fn) -> None:
+    out, w = fn()
+    (out.sum() + w.sum()).backward()
 
 
 def run(args) -> dict:
@@ -54,11 +50,8 @@ def run(args) -> dict:
     z = torch.randn(n, c.d_model, requires_grad=True)
     ours = lambda: m(z, table)  # noqa: E731
     floor = lambda: multihead_reference(m, z, emb, table.valid, kind)  # noqa: E731
-    times = {"slot_table": [], "multihead": []}
-    for _ in range(args.rounds):  # alternating: this machine's speed drifts
-        times["slot_table"].append(_seconds_per_call(ours, 1))
-        times["multihead"].append(_seconds_per_call(floor, 1))
-    best = {k: min(v) for k, v in times.items()}
+    times, best = alternating({"slot_table": lambda: _forward_backward(ours),
+                               "multihead": lambda: _forward_backward(floor)}, args.rounds)
     result = {"date": _dt.date.today().isoformat(), "machine": platform.node(),
               "torch_threads": torch.get_num_threads(), "steps": n, "slots": s, "distinct": u,
               "d_model": c.d_model, "layers": c.attention_layers, "seconds": times,

@@ -10,36 +10,23 @@ from __future__ import annotations
 
 import datetime as _dt
 import platform
-import time
 
 import kornia.augmentation as K
 import torch
 
-from memnav.bench.report import report
+from memnav.bench.report import alternating, report
 from memnav.models.augment import PanoramaAugment
-
-
-def _seconds(fn, x: torch.Tensor) -> float:
-    t0 = time.perf_counter()
-    fn(x)
-    return time.perf_counter() - t0
 
 
 def run(args) -> dict:
     torch.manual_seed(0)
     x = torch.rand(args.views, 1, 3, args.size, args.size)  # (B, V=1, 3, H, W): one view each
     ours = PanoramaAugment()
-    j = ours.jitter
-    floor_pipe = K.AugmentationSequential(
-        K.RandomResizedCrop((args.size, args.size), scale=ours.crop_scale, ratio=(0.9, 1.1),
-                            p=1.0),
-        K.ColorJitter(j, j, j, j, p=1.0), same_on_batch=False)
-    floor = lambda v: floor_pipe(v[:, 0]).clamp(0.0, 1.0)  # noqa: E731
-    times = {"panorama_augment": [], "kornia_color_jitter": []}
-    for _ in range(args.rounds):  # alternating: this machine's speed drifts
-        times["panorama_augment"].append(_seconds(ours, x))
-        times["kornia_color_jitter"].append(_seconds(floor, x))
-    best = {k: min(v) for k, v in times.items()}
+    crop, j = ours._crop((args.size, args.size)), ours.jitter  # the floor crops as ours does
+    jitter = K.ColorJitter(j, j, j, j, p=1.0)
+    times, best = alternating({"panorama_augment": lambda: ours(x),
+                               "kornia_color_jitter": lambda: jitter(crop(x[:, 0])).clamp(0, 1)},
+                              args.rounds)
     rate = {k: args.views / v for k, v in best.items()}
     result = {"date": _dt.date.today().isoformat(), "machine": platform.node(),
               "torch_threads": torch.get_num_threads(), "views": args.views, "size": args.size,
