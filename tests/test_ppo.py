@@ -1,3 +1,4 @@
+import json
 import lightning as L
 import numpy as np
 import pytest
@@ -541,6 +542,31 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
     assert vsum["stage"] == "validate" and vsum["split"] == "val"
     vep = json.loads((vrun / "validate" / "episodes.json").read_text())["episodes"]
     assert len(vep) == 2 and all(e["scene_id"].startswith("house_1000") for e in vep)
+
+
+def test_testing_with_the_stop_rule_stops_where_the_bearing_network_says(stage1_ckpt,
+                                                                         bearing_ckpt, tmp_path):
+    """``evaluation.stop_below`` wraps the policy in the goal-bearing STOP rule
+    (``memnav.eval.stop_rule``): above every prediction, each test episode ends at its first
+    step by STOP, and the method says so; a policy with no bearing network is told why not."""
+    from memnav.eval.stop_rule import NearGoalStop
+
+    torch.manual_seed(0)
+    ev = dict(scenes=1, episodes_per_scene=3, max_steps=6, stop_below=1000.0)
+    m = PPOModule(**tiny(model=dict(augment=False, goal_reachability=True,
+                                    reachability_checkpoint=stage1_ckpt,
+                                    bearing_checkpoint=bearing_ckpt), evaluation=ev))
+    trainer = L.Trainer(accelerator="cpu", default_root_dir=tmp_path, logger=False,
+                        enable_progress_bar=False, enable_model_summary=False)
+    trainer.test(m)
+    assert isinstance(m._eval_agent, NearGoalStop) and m._eval_agent.net is m.agent.bearing
+    run = json.loads((tmp_path / "test" / "episodes.json").read_text())
+    assert run["method"] == "RL baseline + STOP under 1000 m"
+    assert [(e["episode_length"], e["stopped"]) for e in run["episodes"]] == [(1, True)] * 3
+    blind = PPOModule(**tiny(model=dict(augment=False), evaluation=ev))
+    with pytest.raises(ValueError, match="stop_below: the policy reads no goal-bearing"):
+        L.Trainer(accelerator="cpu", default_root_dir=tmp_path, logger=False,
+                  enable_progress_bar=False, enable_model_summary=False).test(blind)
 
 
 def test_policy_encoder_from_stage1_stays_frozen(stage1_ckpt):

@@ -301,6 +301,20 @@ class ImageNavEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
+    def panorama_at(self, x: float, y: float, yaw: float) -> np.ndarray:
+        """The panorama ``(V, H, W, 3)`` the agent would see at pose (x, y, yaw) in the current
+        episode's house (replaying a stored trajectory: ``memnav.eval.stop_rule``)."""
+        if self._episode is None:
+            raise RuntimeError("panorama_at() called before reset()")
+        return self._panorama(Pose(x, y, yaw))
+
+    def distance_at(self, x: float, y: float) -> float:
+        """Geodesic distance (m) from (x, y) to the current episode's goal, as ``step``
+        measures it (the navigation grid's field; inf off the navigable island)."""
+        if self._episode is None:
+            raise RuntimeError("distance_at() called before reset()")
+        return self._distance(Pose(x, y, 0.0))
+
     # ------------------------------------------------------------------ helpers
 
     def _distance(self, pose: Pose) -> float:

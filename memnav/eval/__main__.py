@@ -1,5 +1,5 @@
 """``python -m memnav.eval {baselines,table,failures,paired,pool,pictures,video,blind,curve,
-  oracle}``.
+  stop-rule,oracle}``.
 
 * ``baselines``: random, forward-only, oracle and SPTM on a split's episodes (the same
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
@@ -20,6 +20,9 @@
 * ``blind``: the best blind walkers (random / forward-only, frequencies tuned on the same
   episodes): the level a policy must beat to show it uses vision (``memnav.eval.blind``).
 * ``curve``: a PPO run's learning curve (its ``metrics.csv``) against those levels.
+* ``stop-rule``: a run's episodes as they would end with a STOP wherever a goal-bearing
+  network predicts the goal within ``--below`` metres, for several thresholds at once,
+  replayed from the stored trajectories (``memnav.eval.stop_rule``; not in the paper).
 * ``oracle``: the shortest-path follower on freshly sampled episodes of the first training
   houses; ``{"success", "spl", "soft_spl", "num_episodes", "episodes", "seconds"}`` to
   ``--json`` (``memnav.eval.oracle_run``).
@@ -316,6 +319,57 @@ def oracle(args) -> dict:
     return result
 
 
+def stop_rule(args) -> dict:
+    """Replays ``--episodes`` under the STOP rule for every ``--below``; prints and writes
+    the tables, the per-threshold episodes (``--save``) and the distances (``--json``)."""
+    import numpy as np
+
+    from memnav.envs.imagenav import ImageNavEnv
+    from memnav.eval.metrics import aggregate, as_json
+    from memnav.eval.stop_rule import fired, replay
+    from memnav.eval.table import markdown
+    from memnav.models.bearing import load_bearing_net
+
+    runs = [_load_run(p) for p in args.episodes]
+    splits = {r.get("split") for r in runs}
+    if len(splits) != 1 or None in splits:
+        raise SystemExit(f"--episodes: expected one split written in every file, got {splits}")
+    rows = [e for r in runs for e in r["episodes"]]
+    method = runs[0].get("method", "agent")
+    args.split, args.scenes, args.source = splits.pop(), None, None
+    net = load_bearing_net(args.bearing_checkpoint)
+    env = ImageNavEnv(_env_config(args))
+    try:
+        replayed = replay(env, net, rows, progress=lambda i, n: print(
+            f"\r{i}/{n} episodes replayed", end="", file=sys.stderr, flush=True))
+    finally:
+        env.close()
+    print(file=sys.stderr)
+    results, extra = {method: aggregate(rows)}, ["| Method | fired | easy + medium + hard |",
+                                                 "|---|---|---|"]
+    cuts = {b: [r.cut(b) for r in replayed] for b in args.below}
+    for b, cut in cuts.items():
+        name = f"{method} + STOP under {b:g} m"
+        results[name] = aggregate(cut)
+        emh = [c["success"] for c in cut if c["difficulty"] != "extra"]
+        extra.append(f"| {name} | {100 * fired(replayed, b):.1f} % | "
+                     f"{100 * np.mean(emh):.1f} % ({sum(emh)} of {len(emh)}) |")
+        if args.save:
+            write_json_atomic(Path(args.save) / f"below_{b:g}.json",
+                              {"split": args.split, "method": name, "stop_rule": b,
+                               "episodes": cut})
+    text = markdown(results) + "\n" + "\n".join(extra) + "\n"
+    _write(text, args.out)
+    out = {"split": args.split, "method": method, "bearing_checkpoint": args.bearing_checkpoint,
+           "results": {k: as_json(v) for k, v in results.items()},
+           "episodes": [{"episode_id": r.row["episode_id"], "difficulty": r.row["difficulty"],
+                         "predicted": r.predicted.round(4).tolist(),
+                         "true": r.true.round(4).tolist()} for r in replayed]}
+    if args.json:
+        write_json_atomic(Path(args.json), out)
+    return out
+
+
 @one_line_errors
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m memnav.eval", description=__doc__,
@@ -392,6 +446,24 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--level", action="append", metavar="NAME=VALUE", help="another line")
     c.add_argument("--title", default="success on training houses")
     c.add_argument("--out", required=True)
+    sr = sub.add_parser("stop-rule", help="a run's episodes with a STOP where a goal-bearing "
+                        "network predicts the goal near, replayed")
+    sr.add_argument("--episodes", nargs="+", required=True, metavar="PATH",
+                    help="episodes.json files with trajectories (one split; shards pool)")
+    sr.add_argument("--bearing-checkpoint", required=True,
+                    help="the goal-bearing network (a bearing stage checkpoint or its file)")
+    sr.add_argument("--below", nargs="+", type=float, required=True,
+                    help="thresholds (m): STOP where the predicted distance is under one")
+    sr.add_argument("--views", type=int, default=4, help="as the agent saw them")
+    sr.add_argument("--size", type=int, default=64, help="pixels per view side, as the agent's")
+    sr.add_argument("--episodes-per-scene", type=int, default=1, help=argparse.SUPPRESS)
+    sr.add_argument("--difficulties", nargs="+", default=["easy"], help=argparse.SUPPRESS)
+    sr.add_argument("--max-steps", type=int, default=500, help=argparse.SUPPRESS)
+    sr.add_argument("--out", default=None, help="also write the markdown here")
+    sr.add_argument("--save", default=None,
+                    help="directory: one episodes.json per threshold (below_<m>.json)")
+    sr.add_argument("--json", default=None,
+                    help="the tables and every pose's predicted and true distance")
     o = sub.add_parser("oracle", help="the shortest-path follower on fresh training episodes")
     o.add_argument("--num-episodes", type=int, default=200)
     o.add_argument("--scenes", type=int, default=4, help="number of train houses used")
@@ -413,7 +485,7 @@ def main(argv: list[str] | None = None) -> None:
     gl.select_backend()
     commands = {"baselines": baselines, "table": table, "failures": failures,
                 "paired": paired, "pictures": pictures, "video": video,
-                "blind": blind, "curve": curve, "oracle": oracle}
+                "blind": blind, "curve": curve, "oracle": oracle, "stop-rule": stop_rule}
     commands[args.which](args)
 
 

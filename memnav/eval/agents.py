@@ -18,7 +18,7 @@ import torch
 from memnav.envs.motion import Action
 from memnav.envs.oracle import follower_for
 from memnav.models.agent import MemoryAgent
-from memnav.models.bearing import BearingNet
+from memnav.models.bearing import DISTANCE_SCALE, BearingNet
 
 
 class RandomAgent:
@@ -104,7 +104,7 @@ class BearingAgent:
         if self.goal_features is None:
             self.goal_features = self.net.encode(goal)
         cos, sin, dist = self.net.predict(rgb, self.goal_features)[0].tolist()
-        if 3.0 * dist < self.stop_distance:
+        if DISTANCE_SCALE * dist < self.stop_distance:
             return int(Action.STOP)
         bearing = math.degrees(math.atan2(sin, cos))  # > 0: to the left (counter-clockwise)
         if abs(bearing) > self.turn_threshold:

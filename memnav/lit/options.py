@@ -190,6 +190,9 @@ class EvalConfig:
     num_shards: int = 1
     """Contiguous groups of whole houses, e.g. one ``test`` process per core; the shards'
     ``episodes.json`` pooled (``memnav.eval table``) are exactly one process's episodes."""
+    stop_below: float | None = None
+    """STOP wherever the policy's goal-bearing network predicts the goal within this many
+    metres (``memnav.eval.stop_rule``; not in the paper). None: the policy alone decides."""
 
 
 def coerce(cls: type, value: Any):

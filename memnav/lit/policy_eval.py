@@ -25,6 +25,7 @@ from memnav.eval.agents import PolicyAgent
 from memnav.eval.harness import eval_config, run_episode, shard_range
 from memnav.eval.metrics import aggregate, as_json
 from memnav.eval.pictures import best_and_worst, memory_over_episodes
+from memnav.eval.stop_rule import NearGoalStop
 from memnav.eval.table import markdown
 from memnav.lit.callbacks import RunSummary, run_dir
 
@@ -33,9 +34,10 @@ class PolicyEvaluation:
     """Mixin of ``PPOModule``: its ``evaluation`` options (``EvalConfig``) set the evaluation."""
 
     def method_name(self) -> str:
-        c = self.agent_config
-        return {"none": "RL baseline" + (" + data aug." if c.augment else ""),
+        c, below = self.agent_config, self.evaluation.stop_below
+        name = {"none": "RL baseline" + (" + data aug." if c.augment else ""),
                 "episodic": "+ episodic memory", "long_term": "+ long-term memory"}[c.memory]
+        return name if below is None else f"{name} + STOP under {below:g} m"
 
     def _eval_config(self, split: str):
         e, c = self.evaluation, self.agent_config
@@ -78,6 +80,11 @@ class PolicyEvaluation:
         self._eval_split = split
         self._eval_env = ImageNavEnv(self._eval_config(split))
         self._eval_agent = PolicyAgent(self.agent, greedy=e.greedy, seed=e.seed)
+        if e.stop_below is not None:
+            if self.agent.bearing is None:
+                raise ValueError("evaluation.stop_below: the policy reads no goal-bearing "
+                                 "network (model.bearing_checkpoint) to predict the distance")
+            self._eval_agent = NearGoalStop(self._eval_agent, self.agent.bearing, e.stop_below)
         self._eval_results: list[dict] = []
 
     def _eval_step(self, position: int, batch_idx: int) -> None:

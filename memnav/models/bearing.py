@@ -24,6 +24,8 @@ PAIR = 16
 """Features per (current view, goal view) pair."""
 OUTPUTS = 3
 """cos and sin of the goal's bearing, distance / 3 m."""
+DISTANCE_SCALE = 3.0
+"""Metres per unit of the distance output."""
 HEADS = ("flat", "rolled")
 """``BearingNet``'s heads."""
 PREFIX = "bearing."

@@ -1,0 +1,160 @@
+"""A STOP rule from the goal-bearing network: end the episode where it says the goal is near.
+
+Not in the paper. The fine-tuned policies walk past goals: 44–56 % of their failed easy
+episodes pass within 1 m of the goal and end later elsewhere (``memnav.eval failures``).
+The goal-bearing network they already read (``memnav.models.bearing``) predicts the goal's
+distance from the two panoramas; ``NearGoalStop`` wraps any harness agent and STOPs at the
+first step where that prediction is under ``below`` metres, else lets the agent act.
+
+The rule only ever ends an episode earlier, so the wrapped agent's episode is the stored one
+cut at the first pose whose prediction is under the threshold. ``replay`` re-renders the poses
+of a stored trajectory (an ``episodes.json`` of ``memnav.lit test`` or ``memnav.eval
+baselines``), predicts each pose's distance once, and scores any number of thresholds from
+that: exactly what running the wrapped agent gives (tests/test_stop_rule.py), without running
+the policy again — which makes tuning the threshold on the val split cheap.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from memnav.envs.episodes import Episode
+from memnav.envs.imagenav import ImageNavEnv, soft_spl, spl
+from memnav.envs.motion import Action
+from memnav.models.bearing import DISTANCE_SCALE, BearingNet
+
+CUT_DROPS = ("trajectory", "collisions")
+"""Keys a cut episode does not keep as stored: its trajectory is cut (and re-stored), and
+which steps collided is not in the file. Memory positions (``memory_*``) are dropped too."""
+
+
+@torch.no_grad()
+def predicted_distance(net: BearingNet, rgb: torch.Tensor, goal_features: torch.Tensor
+                       ) -> np.ndarray:
+    """``(B,)`` metres to the goal the network predicts for panoramas ``rgb`` ``(B, V, ...)``
+    and the goal's features ``(1, V, D)`` (``net.encode``)."""
+    return DISTANCE_SCALE * net.predict(rgb, goal_features)[:, 2].numpy()
+
+
+class NearGoalStop:
+    """Any harness agent, but STOP wherever ``net`` predicts the goal within ``below`` m.
+
+    Args:
+        agent: the agent that acts otherwise (``reset``/``act``, e.g. ``PolicyAgent``).
+        net: a goal-bearing network (``load_bearing_net``), put in eval mode.
+        below: metres of predicted distance under which it stops.
+    """
+
+    def __init__(self, agent, net: BearingNet, below: float):
+        if not math.isfinite(below) and below != -math.inf:
+            raise ValueError(f"NearGoalStop: below must be a finite number of metres, got "
+                             f"{below}")
+        self.agent, self.net, self.below = agent, net.eval(), float(below)
+        self.name = f"{getattr(agent, 'name', 'agent')} + STOP under {below:g} m"
+        self.goal_features: torch.Tensor | None = None
+
+    def reset(self, env, obs, info) -> None:
+        self.goal_features = None  # the goal's features, once per episode
+        self.agent.reset(env, obs, info)
+
+    @torch.no_grad()
+    def act(self, env, obs, info) -> int:
+        if self.goal_features is None:
+            self.goal_features = self.net.encode(torch.as_tensor(obs["goal"])[None])
+        d = predicted_distance(self.net, torch.as_tensor(obs["rgb"])[None], self.goal_features)
+        if d[0] < self.below:
+            return int(Action.STOP)
+        return self.agent.act(env, obs, info)
+
+    @property
+    def episode_extras(self):
+        """The wrapped agent's (``run_episode`` calls it when there is one)."""
+        return getattr(self.agent, "episode_extras", None)
+
+
+@dataclass
+class Replayed:
+    """One stored episode's poses, as ``replay_episode`` measured them.
+
+    ``predicted[t]`` / ``true[t]``: predicted and geodesic distance (m) at the pose where the
+    agent took its t-th action (t < episode_length); ``path[t]``: metres walked to reach it.
+    """
+
+    row: dict
+    predicted: np.ndarray
+    true: np.ndarray
+    path: np.ndarray
+    radius: float
+
+    def cut(self, below: float) -> dict:
+        """The episode as ``NearGoalStop(below)`` around the same agent would have run it."""
+        hits = np.flatnonzero(self.predicted < below)
+        if not hits.size:
+            return dict(self.row)
+        t = int(hits[0])
+        d, d0, walked = float(self.true[t]), float(self.true[0]), float(self.path[t])
+        ok = bool(d < self.radius)
+        row = {k: v for k, v in self.row.items()
+               if k not in CUT_DROPS and not k.startswith("memory_")}
+        traj = self.row["trajectory"][:t + 1]
+        row.update(success=ok, spl=spl(ok, d0, walked), soft_spl=soft_spl(d, d0, d0, walked),
+                   distance_to_goal=d, path_length=walked, episode_length=t + 1, stopped=True,
+                   trajectory=traj + [traj[-1]], stop_rule=below)
+        return row
+
+
+def _episode(row: dict) -> Episode:
+    # the radius is not stored: the replaying env's success_distance (as the eval stream's)
+    return Episode(row["episode_id"], row["scene_id"], tuple(row["start"]), tuple(row["goal"]),
+                   float(row["geodesic_distance"]), row["difficulty"], goal_radius=None)
+
+
+def replay_episode(env: ImageNavEnv, net: BearingNet, row: dict, batch: int = 64) -> Replayed:
+    """Re-renders ``row``'s trajectory in ``env`` (the camera the agent had) and predicts
+    the goal's distance at every pose the agent acted at. A row whose recomputed end does
+    not match its stored one (another house, grid or episode) is an error naming it."""
+    where = f"episode {row.get('episode_id')!r} (scene {row.get('scene_id')!r})"
+    if "trajectory" not in row:
+        raise ValueError(f"{where}: no trajectory (replay the run's episodes.json, not a "
+                         "pooled file)")
+    obs, _ = env.reset(options={"episode": _episode(row)})
+    poses, n = row["trajectory"], int(row["episode_length"])
+    if len(poses) != n + 1:
+        raise ValueError(f"{where}: {len(poses)} poses for {n} steps (expected steps + 1)")
+    goal = net.encode(torch.as_tensor(obs["goal"])[None])
+    pred = []
+    for i in range(0, n, batch):
+        rgb = np.stack([env.panorama_at(*p) for p in poses[i:min(n, i + batch)]])
+        pred.append(predicted_distance(net, torch.as_tensor(rgb), goal))
+    true = np.array([env.distance_at(p[0], p[1]) for p in poses[:n]])
+    walked, path = 0.0, [0.0]
+    for a, b in zip(poses[:n - 1], poses[1:n]):  # summed in the env's order: the same floats
+        walked += math.hypot(b[0] - a[0], b[1] - a[1])
+        path.append(walked)
+    end = env.distance_at(poses[-1][0], poses[-1][1])
+    if not math.isclose(end, float(row["distance_to_goal"]), rel_tol=1e-9, abs_tol=1e-9):
+        raise ValueError(f"{where}: its last pose is {end:.3f} m from the goal here but "
+                         f"{row['distance_to_goal']:.3f} m in the file: not the env it ran in "
+                         "(split, scenes, grid)")
+    return Replayed(row, np.concatenate(pred) if pred else np.zeros(0), true,
+                    np.array(path[:n]), env.success_radius)
+
+
+def replay(env: ImageNavEnv, net: BearingNet, rows: list[dict], batch: int = 64,
+           progress=None) -> list[Replayed]:
+    """``replay_episode`` on every row (``progress(i, n)`` after each, if given)."""
+    out = []
+    for i, row in enumerate(rows):
+        out.append(replay_episode(env, net, row, batch))
+        if progress is not None:
+            progress(i + 1, len(rows))
+    return out
+
+
+def fired(replayed: list[Replayed], below: float) -> float:
+    """The fraction of episodes the rule ends (at or before where they ended)."""
+    return float(np.mean([bool((r.predicted < below).any()) for r in replayed]))

@@ -1,0 +1,161 @@
+"""The goal-bearing STOP rule: replaying stored trajectories scores exactly what running the
+wrapped agent scores."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from memnav.envs.imagenav import ImageNavEnv
+from memnav.envs.motion import Action
+from memnav.envs.render import CameraConfig
+from memnav.eval.agents import RandomAgent
+from memnav.eval.harness import eval_config, run_episode
+from memnav.eval.stop_rule import NearGoalStop, replay, replay_episode
+from memnav.models.bearing import BearingNet
+
+COMPARED = ("success", "spl", "soft_spl", "distance_to_goal", "path_length", "episode_length",
+            "stopped", "trajectory")
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = ImageNavEnv(eval_config("val", num_scenes=1, episodes_per_scene=6,
+                                difficulties=("easy", "medium"),
+                                camera=CameraConfig(views=4, height=16, width=16), max_steps=30))
+    yield e
+    e.close()
+
+
+@pytest.fixture(scope="module")
+def net():
+    torch.manual_seed(0)
+    return BearingNet("small", "batch", views=4).eval()
+
+
+def _run(env, wrap=None, n=6):
+    """n episodes of a random walker reseeded per episode (so a cut episode leaves the next
+    ones as they were), wrapped by ``wrap`` if given."""
+    rows, (obs, info) = [], env.reset(seed=4)
+    for k in range(n):
+        if k:
+            obs, info = env.reset()
+        agent = RandomAgent(seed=k, stop_prob=0.02, forward_prob=0.6)
+        rows.append(run_episode(agent if wrap is None else wrap(agent), env, obs, info))
+    return rows
+
+
+def test_replay_equals_running_the_wrapped_agent(env, net):
+    """For thresholds that never fire, fire mid-episode and fire at once, the replayed cut of
+    the unwrapped episodes equals the wrapped agent's episodes field by field."""
+    plain = _run(env)
+    replayed = replay(env, net, plain)
+    assert [len(r.predicted) for r in replayed] == [r["episode_length"] for r in plain]
+    pooled = np.concatenate([r.predicted for r in replayed])
+    assert pooled.std() > 0  # the network's prediction varies along the walks
+    mid = float(np.quantile(pooled, 0.2))
+    cut_inside = 0
+    for below in (-math.inf, mid, float(pooled.max()) + 1):
+        live = _run(env, lambda a: NearGoalStop(a, net, below))
+        cut = [r.cut(below) for r in replayed]
+        for a, b in zip(live, cut):
+            for k in COMPARED:
+                if isinstance(a[k], float):
+                    assert a[k] == pytest.approx(b[k], rel=1e-9, abs=1e-12), (below, k)
+                else:
+                    assert a[k] == b[k], (below, k, a[k], b[k])
+        cut_inside += sum(1 < c["episode_length"] < p["episode_length"]
+                          for c, p in zip(cut, plain))
+        if below == -math.inf:
+            assert cut == plain
+        if below > pooled.max():
+            assert all(c["episode_length"] == 1 and c["path_length"] == 0 for c in cut)
+    assert cut_inside >= 1  # some episode was cut after its start and before its end
+
+
+def test_a_cut_episode_is_scored_where_it_stops(env, net):
+    """Success, SPL and the distance come from the pose where the rule fires; the row says
+    the rule cut it and drops what it cannot know (collisions, memory positions)."""
+    row = _run(env, n=1)[0]
+    rep = replay_episode(env, net, dict(row, memory_episodic=[[0.0, 0.0]]))
+    t = len(rep.predicted) // 2
+    rep.predicted[:] = 10.0
+    rep.predicted[t] = 0.0
+    for near in (True, False):  # the same cut, inside and outside the success radius
+        rep.radius = rep.true[t] + (0.1 if near else -0.1)
+        c = rep.cut(0.5)
+        assert c["episode_length"] == t + 1 and c["stopped"] and c["stop_rule"] == 0.5
+        assert c["distance_to_goal"] == rep.true[t] and c["success"] is near
+        walked = sum(math.dist(a[:2], b[:2]) for a, b in zip(row["trajectory"][:t],
+                                                              row["trajectory"][1:t + 1]))
+        assert c["path_length"] == pytest.approx(walked)
+        shortest = rep.true[0]
+        assert c["spl"] == pytest.approx(shortest / max(shortest, walked) if near else 0.0)
+        assert "collisions" not in c and "memory_episodic" not in c
+        assert c["trajectory"][-1] == c["trajectory"][-2] == row["trajectory"][t]
+
+
+def test_the_wrapper_stops_only_under_the_threshold(net):
+    """STOP exactly where the prediction is under ``below``; otherwise the wrapped agent acts,
+    and the goal is encoded once per episode."""
+    calls = []
+
+    class Inner:
+        name = "inner"
+
+        def reset(self, env, obs, info):
+            calls.append("reset")
+
+        def act(self, env, obs, info):
+            calls.append("act")
+            return int(Action.TURN_LEFT)
+
+    pred, encoded = torch.zeros(1, 3), []
+    net = BearingNet("small", "batch", views=4)
+    net.encode = lambda pano: encoded.append(len(pano)) or torch.zeros(len(pano), 4, 8)
+    net.head = lambda a, g: pred
+    agent = NearGoalStop(Inner(), net, below=1.0)
+    obs = {"rgb": np.zeros((4, 8, 8, 3), np.uint8), "goal": np.zeros((4, 8, 8, 3), np.uint8)}
+    agent.reset(None, obs, {})
+    for metres, want in [(3.0, Action.TURN_LEFT), (1.01, Action.TURN_LEFT), (0.99, Action.STOP)]:
+        pred[:] = torch.tensor([[1.0, 0.0, metres / 3]])
+        assert agent.act(None, obs, {}) == want, metres
+    assert calls == ["reset", "act", "act"]
+    assert encoded == [1, 1, 1, 1]  # the goal once, then one panorama a step
+    with pytest.raises(ValueError, match="below"):
+        NearGoalStop(Inner(), net, below=math.nan)
+
+
+def test_replay_names_an_episode_that_does_not_match_its_env(env, net):
+    row = _run(env, n=1)[0]
+    with pytest.raises(ValueError, match="not the env it ran in"):
+        replay_episode(env, net, dict(row, distance_to_goal=row["distance_to_goal"] + 0.5))
+    with pytest.raises(ValueError, match="no trajectory"):
+        replay_episode(env, net, {k: v for k, v in row.items() if k != "trajectory"})
+
+
+def test_stop_rule_cli_writes_tables_and_episodes(tmp_path, env, bearing_ckpt):
+    """``memnav.eval stop-rule`` replays a stored run for several thresholds and saves one
+    episodes file per threshold that ``table`` reads."""
+    rows = _run(env, n=2)
+    path = tmp_path / "episodes.json"
+    path.write_text(json.dumps({"split": "val", "method": "walker", "episodes": rows}))
+    args = [sys.executable, "-m", "memnav.eval", "stop-rule", "--episodes", str(path),
+            "--bearing-checkpoint", bearing_ckpt, "--below", "-1000", "1000", "--size", "16",
+            "--save", str(tmp_path / "cut"), "--json", str(tmp_path / "d.json")]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "walker + STOP under 1000 m" in proc.stdout
+    never = json.loads((tmp_path / "cut" / "below_-1000.json").read_text())["episodes"]
+    at_once = json.loads((tmp_path / "cut" / "below_1000.json").read_text())["episodes"]
+    assert [e["episode_length"] for e in never] == [e["episode_length"] for e in rows]
+    assert [e["episode_length"] for e in at_once] == [1, 1]
+    dist = json.loads((tmp_path / "d.json").read_text())["episodes"]
+    assert [len(d["predicted"]) for d in dist] == [e["episode_length"] for e in rows]
+    bad = subprocess.run(args[:5] + [str(tmp_path / "nope.json")] + args[6:], capture_output=True,
+                         text=True, timeout=120)
+    assert bad.returncode != 0 and "nope.json" in bad.stderr
