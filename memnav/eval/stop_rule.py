@@ -46,13 +46,13 @@ class NearGoalStop:
     Args:
         agent: the agent that acts otherwise (``reset``/``act``, e.g. ``PolicyAgent``).
         net: a goal-bearing network (``load_bearing_net``), put in eval mode.
-        below: metres of predicted distance under which it stops.
+        below: metres of predicted distance under which it stops (``-inf``: never).
     """
 
     def __init__(self, agent, net: BearingNet, below: float):
         if not math.isfinite(below) and below != -math.inf:
-            raise ValueError(f"NearGoalStop: below must be a finite number of metres, got "
-                             f"{below}")
+            raise ValueError(f"NearGoalStop: below must be a finite number of metres (or "
+                             f"-inf: never), got {below}")
         self.agent, self.net, self.below = agent, net.eval(), float(below)
         self.name = f"{getattr(agent, 'name', 'agent')} + STOP under {below:g} m"
         self.goal_features: torch.Tensor | None = None
