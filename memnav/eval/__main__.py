@@ -325,6 +325,8 @@ def stop_rule(args) -> dict:
     import numpy as np
 
     from memnav.envs.imagenav import ImageNavEnv
+    from memnav.envs.render import CameraConfig
+    from memnav.eval.harness import eval_config
     from memnav.eval.metrics import aggregate, as_json
     from memnav.eval.stop_rule import fired, replay
     from memnav.eval.table import markdown
@@ -336,9 +338,11 @@ def stop_rule(args) -> dict:
         raise SystemExit(f"--episodes: expected one split written in every file, got {splits}")
     rows = [e for r in runs for e in r["episodes"]]
     method = runs[0].get("method", "agent")
-    args.split, args.scenes, args.source = splits.pop(), None, None
+    split = splits.pop()
     net = load_bearing_net(args.bearing_checkpoint)
-    env = ImageNavEnv(_env_config(args))
+    # the split's houses, seen through the agent's camera (the rows name their episodes)
+    env = ImageNavEnv(eval_config(split, camera=CameraConfig(views=args.views, height=args.size,
+                                                             width=args.size)))
     try:
         replayed = replay(env, net, rows, progress=lambda i, n: print(
             f"\r{i}/{n} episodes replayed", end="", file=sys.stderr, flush=True))
@@ -356,11 +360,11 @@ def stop_rule(args) -> dict:
                      f"{100 * np.mean(emh):.1f} % ({sum(emh)} of {len(emh)}) |")
         if args.save:
             write_json_atomic(Path(args.save) / f"below_{b:g}.json",
-                              {"split": args.split, "method": name, "stop_rule": b,
+                              {"split": split, "method": name, "stop_rule": b,
                                "episodes": cut})
     text = markdown(results) + "\n" + "\n".join(extra) + "\n"
     _write(text, args.out)
-    out = {"split": args.split, "method": method, "bearing_checkpoint": args.bearing_checkpoint,
+    out = {"split": split, "method": method, "bearing_checkpoint": args.bearing_checkpoint,
            "results": {k: as_json(v) for k, v in results.items()},
            "episodes": [{"episode_id": r.row["episode_id"], "difficulty": r.row["difficulty"],
                          "predicted": r.predicted.round(4).tolist(),
@@ -456,9 +460,6 @@ def main(argv: list[str] | None = None) -> None:
                     help="thresholds (m): STOP where the predicted distance is under one")
     sr.add_argument("--views", type=int, default=4, help="as the agent saw them")
     sr.add_argument("--size", type=int, default=64, help="pixels per view side, as the agent's")
-    sr.add_argument("--episodes-per-scene", type=int, default=1, help=argparse.SUPPRESS)
-    sr.add_argument("--difficulties", nargs="+", default=["easy"], help=argparse.SUPPRESS)
-    sr.add_argument("--max-steps", type=int, default=500, help=argparse.SUPPRESS)
     sr.add_argument("--out", default=None, help="also write the markdown here")
     sr.add_argument("--save", default=None,
                     help="directory: one episodes.json per threshold (below_<m>.json)")
