@@ -38,3 +38,16 @@ def bearing_ckpt(tmp_path_factory) -> str:
     path = tmp_path_factory.mktemp("bearing") / "bearing.pt"
     save_bearing_net(BearingNet("small", "batch", views=4), path, probe={"test": True})
     return str(path)
+
+
+@pytest.fixture(scope="session")
+def near_goal_ckpt(tmp_path_factory) -> str:
+    """A near-goal detector file (random weights), as ``save_near_goal_net`` writes one."""
+    import torch
+
+    from memnav.models.near_goal import NearGoalNet, save_near_goal_net
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("near_goal") / "near_goal.pt"
+    save_near_goal_net(NearGoalNet("small", "batch", views=4), path)
+    return str(path)

@@ -559,7 +559,7 @@ def test_testing_with_the_stop_rule_stops_where_the_bearing_network_says(stage1_
     trainer = L.Trainer(accelerator="cpu", default_root_dir=tmp_path, logger=False,
                         enable_progress_bar=False, enable_model_summary=False)
     trainer.test(m)
-    assert isinstance(m._eval_agent, NearGoalStop) and m._eval_agent.net is m.agent.bearing
+    assert isinstance(m._eval_agent, NearGoalStop) and m._eval_agent.signal.net is m.agent.bearing
     run = json.loads((tmp_path / "test" / "episodes.json").read_text())
     assert run["method"] == "RL baseline + STOP under 1000 m"
     assert [(e["episode_length"], e["stopped"]) for e in run["episodes"]] == [(1, True)] * 3
@@ -567,6 +567,32 @@ def test_testing_with_the_stop_rule_stops_where_the_bearing_network_says(stage1_
     with pytest.raises(ValueError, match="stop_below: the policy reads no goal-bearing"):
         L.Trainer(accelerator="cpu", default_root_dir=tmp_path, logger=False,
                   enable_progress_bar=False, enable_model_summary=False).test(blind)
+
+
+def test_testing_with_the_near_goal_detector_stops_where_it_says(near_goal_ckpt, tmp_path):
+    """``evaluation.stop_detector`` wraps any policy in the detector's STOP rule: at
+    ``stop_above`` 0 every episode ends at its first step by STOP, at 1 the episodes are the
+    policy's own; the method names it; both rules at once is an error naming them."""
+    def run(**ev):
+        torch.manual_seed(0)
+        m = PPOModule(**tiny(model=dict(augment=False),
+                             evaluation=dict(scenes=1, episodes_per_scene=3, max_steps=6, **ev)))
+        root = tmp_path / f"run{len(list(tmp_path.iterdir()))}"
+        L.Trainer(accelerator="cpu", default_root_dir=root, logger=False,
+                  enable_progress_bar=False, enable_model_summary=False).test(m)
+        return json.loads((root / "test" / "episodes.json").read_text())
+
+    plain = run()["episodes"]
+    at_once, never = (run(stop_detector=near_goal_ckpt, stop_above=p) for p in (0.0, 1.0))
+    assert at_once["method"] == "RL baseline + STOP at p(near) > 0"
+    assert never["method"] == "RL baseline + STOP at p(near) > 1"
+    assert [(e["episode_length"], e["stopped"]) for e in at_once["episodes"]] == [(1, True)] * 3
+    assert [(e["episode_length"], e["trajectory"]) for e in never["episodes"]] == \
+        [(e["episode_length"], e["trajectory"]) for e in plain]
+    assert any(e["episode_length"] > 1 for e in plain)  # the policy alone walks on
+    with pytest.raises(ValueError, match="stop_below .* stop_detector"):
+        PPOModule(**tiny(model=dict(augment=False),
+                         evaluation=dict(stop_below=1.0, stop_detector=near_goal_ckpt)))
 
 
 def test_policy_encoder_from_stage1_stays_frozen(stage1_ckpt):

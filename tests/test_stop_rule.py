@@ -17,6 +17,7 @@ from memnav.eval.agents import RandomAgent
 from memnav.eval.harness import eval_config, run_episode
 from memnav.eval.stop_rule import NearGoalStop, replay, replay_episode
 from memnav.models.bearing import BearingNet
+from memnav.models.near_goal import NearGoalNet
 
 COMPARED = ("success", "spl", "soft_spl", "distance_to_goal", "path_length", "episode_length",
             "stopped", "trajectory")
@@ -49,17 +50,34 @@ def _run(env, wrap=None, n=6):
     return rows
 
 
-def test_replay_equals_running_the_wrapped_agent(env, net):
+@pytest.fixture(scope="module")
+def detector():
+    torch.manual_seed(1)
+    return NearGoalNet("small", "batch", views=4).eval()
+
+
+@pytest.mark.parametrize("signal", ["bearing", "detector"])
+def test_replay_equals_running_the_wrapped_agent(env, net, detector, signal):
     """For thresholds that never fire, fire mid-episode and fire at once, the replayed cut of
-    the unwrapped episodes equals the wrapped agent's episodes field by field."""
+    the unwrapped episodes equals the wrapped agent's episodes field by field: with the
+    goal-bearing network's distance (fires under) and the near-goal detector's probability
+    (fires above)."""
     plain = _run(env)
+    net = net if signal == "bearing" else detector
     replayed = replay(env, net, plain)
     assert [len(r.predicted) for r in replayed] == [r["episode_length"] for r in plain]
     pooled = np.concatenate([r.predicted for r in replayed])
     assert pooled.std() > 0  # the network's prediction varies along the walks
-    mid = float(np.quantile(pooled, 0.2))
+    # mid-way between two distinct scores: no pose sits on the threshold itself
+    levels = np.unique(pooled)
+    q = int(len(levels) * (0.2 if signal == "bearing" else 0.8))
+    mid = float(levels[q - 1] + levels[q]) / 2
+    if signal == "bearing":
+        never, at_once = -math.inf, pooled.max() + 1
+    else:
+        never, at_once = math.inf, pooled.min() - 1e-3
     cut_inside = 0
-    for below in (-math.inf, mid, float(pooled.max()) + 1):
+    for below in (never, mid, float(at_once)):
         live = _run(env, lambda a: NearGoalStop(a, net, below))
         cut = [r.cut(below) for r in replayed]
         for a, b in zip(live, cut):
@@ -70,9 +88,9 @@ def test_replay_equals_running_the_wrapped_agent(env, net):
                     assert a[k] == b[k], (below, k, a[k], b[k])
         cut_inside += sum(1 < c["episode_length"] < p["episode_length"]
                           for c, p in zip(cut, plain))
-        if below == -math.inf:
+        if below == never:
             assert cut == plain
-        if below > pooled.max():
+        if below == at_once:
             assert all(c["episode_length"] == 1 and c["path_length"] == 0 for c in cut)
     assert cut_inside >= 1  # some episode was cut after its start and before its end
 
@@ -100,7 +118,7 @@ def test_a_cut_episode_is_scored_where_it_stops(env, net):
 
 
 def test_the_wrapper_stops_only_under_the_threshold(net):
-    """STOP exactly where the prediction is under ``below``; otherwise the wrapped agent acts,
+    """STOP exactly where the prediction is under the threshold; otherwise the wrapped agent acts,
     and the goal is encoded once per episode."""
     calls = []
 
@@ -118,7 +136,7 @@ def test_the_wrapper_stops_only_under_the_threshold(net):
     net = BearingNet("small", "batch", views=4)
     net.encode = lambda pano: encoded.append(len(pano)) or torch.zeros(len(pano), 4, 8)
     net.head = lambda a, g: pred
-    agent = NearGoalStop(Inner(), net, below=1.0)
+    agent = NearGoalStop(Inner(), net, threshold=1.0)
     obs = {"rgb": np.zeros((4, 8, 8, 3), np.uint8), "goal": np.zeros((4, 8, 8, 3), np.uint8)}
     agent.reset(None, obs, {})
     for metres, want in [(3.0, Action.TURN_LEFT), (1.01, Action.TURN_LEFT), (0.99, Action.STOP)]:
@@ -126,8 +144,10 @@ def test_the_wrapper_stops_only_under_the_threshold(net):
         assert agent.act(None, obs, {}) == want, metres
     assert calls == ["reset", "act", "act"]
     assert encoded == [1, 1, 1, 1]  # the goal once, then one panorama a step
-    with pytest.raises(ValueError, match="below"):
-        NearGoalStop(Inner(), net, below=math.nan)
+    with pytest.raises(ValueError, match="threshold"):
+        NearGoalStop(Inner(), net, threshold=math.nan)
+    with pytest.raises(ValueError, match="threshold"):  # inf is the detector's "never"
+        NearGoalStop(Inner(), net, threshold=math.inf)
 
 
 def test_replay_names_an_episode_that_does_not_match_its_env(env, net):
@@ -159,3 +179,21 @@ def test_stop_rule_cli_writes_tables_and_episodes(tmp_path, env, bearing_ckpt):
     bad = subprocess.run(args[:5] + [str(tmp_path / "nope.json")] + args[6:], capture_output=True,
                          text=True, timeout=120)
     assert bad.returncode != 0 and "nope.json" in bad.stderr
+
+
+def test_stop_rule_cli_replays_the_near_goal_detector(tmp_path, env, near_goal_ckpt):
+    """With ``--detector-checkpoint`` the thresholds are probabilities: above 1 it never
+    fires, under 0 it fires at once; one file per threshold (``above_<p>.json``)."""
+    rows = _run(env, n=2)
+    path = tmp_path / "episodes.json"
+    path.write_text(json.dumps({"split": "val", "method": "walker", "episodes": rows}))
+    args = [sys.executable, "-m", "memnav.eval", "stop-rule", "--episodes", str(path),
+            "--detector-checkpoint", near_goal_ckpt, "--threshold", "1.5", "-0.5", "--size",
+            "16", "--save", str(tmp_path / "cut")]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "walker + STOP at p(near) > -0.5" in proc.stdout
+    never = json.loads((tmp_path / "cut" / "above_1.5.json").read_text())["episodes"]
+    at_once = json.loads((tmp_path / "cut" / "above_-0.5.json").read_text())["episodes"]
+    assert [e["episode_length"] for e in never] == [e["episode_length"] for e in rows]
+    assert [e["episode_length"] for e in at_once] == [1, 1]

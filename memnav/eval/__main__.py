@@ -21,8 +21,9 @@
   episodes): the level a policy must beat to show it uses vision (``memnav.eval.blind``).
 * ``curve``: a PPO run's learning curve (its ``metrics.csv``) against those levels.
 * ``stop-rule``: a run's episodes as they would end with a STOP wherever a goal-bearing
-  network predicts the goal within ``--below`` metres, for several thresholds at once,
-  replayed from the stored trajectories (``memnav.eval.stop_rule``; not in the paper).
+  network predicts the goal within ``--threshold`` metres, or a near-goal detector's
+  probability is above ``--threshold``, for several thresholds at once, replayed from the
+  stored trajectories (``memnav.eval.stop_rule``; not in the paper).
 * ``oracle``: the shortest-path follower on freshly sampled episodes of the first training
   houses; ``{"success", "spl", "soft_spl", "num_episodes", "episodes", "seconds"}`` to
   ``--json`` (``memnav.eval.oracle_run``).
@@ -320,17 +321,16 @@ def oracle(args) -> dict:
 
 
 def stop_rule(args) -> dict:
-    """Replays ``--episodes`` under the STOP rule for every ``--below``; prints and writes
-    the tables, the per-threshold episodes (``--save``) and the distances (``--json``)."""
+    """Replays ``--episodes`` under the STOP rule for every ``--threshold``; prints and writes
+    the tables, the per-threshold episodes (``--save``) and the per-pose scores (``--json``)."""
     import numpy as np
 
     from memnav.envs.imagenav import ImageNavEnv
     from memnav.envs.render import CameraConfig
     from memnav.eval.harness import eval_config
     from memnav.eval.metrics import aggregate, as_json
-    from memnav.eval.stop_rule import fired, replay
+    from memnav.eval.stop_rule import as_signal, fired, replay
     from memnav.eval.table import markdown
-    from memnav.models.bearing import load_bearing_net
 
     runs = [_load_run(p) for p in args.episodes]
     splits = {r.get("split") for r in runs}
@@ -339,32 +339,42 @@ def stop_rule(args) -> dict:
     rows = [e for r in runs for e in r["episodes"]]
     method = runs[0].get("method", "agent")
     split = splits.pop()
-    net = load_bearing_net(args.bearing_checkpoint)
+    if args.detector_checkpoint:
+        from memnav.models.near_goal import check_detector, load_near_goal_net
+        net, prefix = load_near_goal_net(args.detector_checkpoint), "above"
+        check_detector(net, args.views, args.size, eval_config(split).success_distance,
+                       "--detector-checkpoint")
+    else:
+        from memnav.models.bearing import load_bearing_net
+        net, prefix = load_bearing_net(args.bearing_checkpoint), "below"
+    signal = as_signal(net)
     # the split's houses, seen through the agent's camera (the rows name their episodes)
     env = ImageNavEnv(eval_config(split, camera=CameraConfig(views=args.views, height=args.size,
                                                              width=args.size)))
     try:
-        replayed = replay(env, net, rows, progress=lambda i, n: print(
+        replayed = replay(env, signal, rows, progress=lambda i, n: print(
             f"\r{i}/{n} episodes replayed", end="", file=sys.stderr, flush=True))
     finally:
         env.close()
     print(file=sys.stderr)
     results, extra = {method: aggregate(rows)}, ["| Method | fired | easy + medium + hard |",
                                                  "|---|---|---|"]
-    cuts = {b: [r.cut(b) for r in replayed] for b in args.below}
+    cuts = {b: [r.cut(b) for r in replayed] for b in args.threshold}
     for b, cut in cuts.items():
-        name = f"{method} + STOP under {b:g} m"
+        name = f"{method} + {signal.describe(b)}"
         results[name] = aggregate(cut)
         emh = [c["success"] for c in cut if c["difficulty"] != "extra"]
         extra.append(f"| {name} | {100 * fired(replayed, b):.1f} % | "
                      f"{100 * np.mean(emh):.1f} % ({sum(emh)} of {len(emh)}) |")
         if args.save:
-            write_json_atomic(Path(args.save) / f"below_{b:g}.json",
+            write_json_atomic(Path(args.save) / f"{prefix}_{b:g}.json",
                               {"split": split, "method": name, "stop_rule": b,
                                "episodes": cut})
     text = markdown(results) + "\n" + "\n".join(extra) + "\n"
     _write(text, args.out)
-    out = {"split": split, "method": method, "bearing_checkpoint": args.bearing_checkpoint,
+    out = {"split": split, "method": method,
+           "bearing_checkpoint": args.bearing_checkpoint,
+           "detector_checkpoint": args.detector_checkpoint,
            "results": {k: as_json(v) for k, v in results.items()},
            "episodes": [{"episode_id": r.row["episode_id"], "difficulty": r.row["difficulty"],
                          "predicted": r.predicted.round(4).tolist(),
@@ -451,20 +461,27 @@ def main(argv: list[str] | None = None) -> None:
     c.add_argument("--title", default="success on training houses")
     c.add_argument("--out", required=True)
     sr = sub.add_parser("stop-rule", help="a run's episodes with a STOP where a goal-bearing "
-                        "network predicts the goal near, replayed")
+                        "network or a near-goal detector says the goal is near, replayed")
     sr.add_argument("--episodes", nargs="+", required=True, metavar="PATH",
                     help="episodes.json files with trajectories (one split; shards pool)")
-    sr.add_argument("--bearing-checkpoint", required=True,
-                    help="the goal-bearing network (a bearing stage checkpoint or its file)")
-    sr.add_argument("--below", nargs="+", type=float, required=True,
-                    help="thresholds (m): STOP where the predicted distance is under one")
+    which = sr.add_mutually_exclusive_group(required=True)
+    which.add_argument("--bearing-checkpoint", default=None,
+                       help="the goal-bearing network (a bearing stage checkpoint or its file): "
+                       "STOP where its predicted distance is under a threshold (m)")
+    which.add_argument("--detector-checkpoint", default=None,
+                       help="the near-goal detector (a near-goal stage checkpoint): STOP where "
+                       "its probability of 'within the radius' is above a threshold")
+    sr.add_argument("--threshold", "--below", dest="threshold", nargs="+", type=float,
+                    required=True, help="thresholds: metres for --bearing-checkpoint, "
+                    "probabilities for --detector-checkpoint")
     sr.add_argument("--views", type=int, default=4, help="as the agent saw them")
     sr.add_argument("--size", type=int, default=64, help="pixels per view side, as the agent's")
     sr.add_argument("--out", default=None, help="also write the markdown here")
     sr.add_argument("--save", default=None,
-                    help="directory: one episodes.json per threshold (below_<m>.json)")
+                    help="directory: one episodes.json per threshold (below_<m>.json, "
+                    "above_<p>.json)")
     sr.add_argument("--json", default=None,
-                    help="the tables and every pose's predicted and true distance")
+                    help="the tables and every pose's score and true distance")
     o = sub.add_parser("oracle", help="the shortest-path follower on fresh training episodes")
     o.add_argument("--num-episodes", type=int, default=200)
     o.add_argument("--scenes", type=int, default=4, help="number of train houses used")

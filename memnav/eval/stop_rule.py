@@ -1,17 +1,22 @@
-"""A STOP rule from the goal-bearing network: end the episode where it says the goal is near.
+"""A STOP rule: end the episode where a network says the goal is near.
 
-Not in the paper. The fine-tuned policies walk past goals: 44–56 % of their failed easy
+Not in the paper. The fine-tuned policies walk past goals: 44–63 % of their failed easy
 episodes pass within 1 m of the goal and end later elsewhere (``memnav.eval failures``).
-The goal-bearing network they already read (``memnav.models.bearing``) predicts the goal's
-distance from the two panoramas; ``NearGoalStop`` wraps any harness agent and STOPs at the
-first step where that prediction is under ``below`` metres, else lets the agent act.
+``NearGoalStop`` wraps any harness agent and STOPs at the first step where a *signal* fires,
+else lets the agent act. Two signals:
+
+- ``DistanceSignal``: the goal-bearing network the policies already read
+  (``memnav.models.bearing``) predicts the goal's distance; it fires under ``threshold`` m;
+- ``NearProbability``: the near-goal detector (``memnav.models.near_goal``, trained for
+  "within the success radius" on poses rendered around goals of many houses) gives a
+  probability; it fires above ``threshold``.
 
 The rule only ever ends an episode earlier, so the wrapped agent's episode is the stored one
-cut at the first pose whose prediction is under the threshold. ``replay`` re-renders the poses
-of a stored trajectory (an ``episodes.json`` of ``memnav.lit test`` or ``memnav.eval
-baselines``), predicts each pose's distance once, and scores any number of thresholds from
-that: exactly what running the wrapped agent gives (tests/test_stop_rule.py), without running
-the policy again — which makes tuning the threshold on the val split cheap.
+cut at the first pose where the signal fires. ``replay`` re-renders the poses of a stored
+trajectory (an ``episodes.json`` of ``memnav.lit test`` or ``memnav.eval baselines``), scores
+each pose once, and scores any number of thresholds from that: exactly what running the
+wrapped agent gives (tests/test_stop_rule.py), without running the policy again — which makes
+tuning the threshold on the val split cheap.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from memnav.envs.episodes import Episode
 from memnav.envs.imagenav import ImageNavEnv, soft_spl, spl
 from memnav.envs.motion import Action
 from memnav.models.bearing import DISTANCE_SCALE, BearingNet
+from memnav.models.near_goal import NearGoalNet
 
 CUT_DROPS = ("trajectory", "collisions")
 """Keys a cut episode does not keep as stored: its trajectory is cut (and re-stored), and
@@ -40,21 +46,88 @@ def predicted_distance(net: BearingNet, rgb: torch.Tensor, goal_features: torch.
     return DISTANCE_SCALE * net.predict(rgb, goal_features)[:, 2].numpy()
 
 
+class DistanceSignal:
+    """The goal-bearing network's predicted distance (m); fires under the threshold."""
+
+    never = -math.inf
+    """A threshold at which it never fires."""
+
+    def __init__(self, net: BearingNet):
+        self.net = net.eval()
+
+    @torch.no_grad()
+    def encode(self, goal: torch.Tensor) -> torch.Tensor:
+        return self.net.encode(goal)
+
+    def score(self, rgb: torch.Tensor, goal_features: torch.Tensor) -> np.ndarray:
+        return predicted_distance(self.net, rgb, goal_features)
+
+    @staticmethod
+    def fires(score: np.ndarray, threshold: float) -> np.ndarray:
+        return np.asarray(score) < threshold
+
+    @staticmethod
+    def describe(threshold: float) -> str:
+        return f"STOP under {threshold:g} m"
+
+
+class NearProbability:
+    """The near-goal detector's probability that the goal is within the success radius;
+    fires above the threshold."""
+
+    never = math.inf
+    """A threshold at which it never fires."""
+
+    def __init__(self, net: NearGoalNet):
+        self.net = net.eval()
+
+    @torch.no_grad()
+    def encode(self, goal: torch.Tensor) -> torch.Tensor:
+        return self.net.encode(goal)
+
+    @torch.no_grad()
+    def score(self, rgb: torch.Tensor, goal_features: torch.Tensor) -> np.ndarray:
+        return torch.sigmoid(self.net.predict(rgb, goal_features).double()).numpy()
+
+    @staticmethod
+    def fires(score: np.ndarray, threshold: float) -> np.ndarray:
+        return np.asarray(score) > threshold
+
+    @staticmethod
+    def describe(threshold: float) -> str:
+        return f"STOP at p(near) > {threshold:g}"
+
+
+def as_signal(net):
+    """A goal-bearing network or a near-goal detector as its signal (a signal: itself)."""
+    if isinstance(net, BearingNet):
+        return DistanceSignal(net)
+    if isinstance(net, NearGoalNet):
+        return NearProbability(net)
+    if all(hasattr(net, k) for k in ("encode", "score", "fires", "describe", "never")):
+        return net
+    raise TypeError(f"a STOP rule needs a BearingNet, a NearGoalNet or a signal, got "
+                    f"{type(net).__name__}")
+
+
 class NearGoalStop:
-    """Any harness agent, but STOP wherever ``net`` predicts the goal within ``below`` m.
+    """Any harness agent, but STOP wherever the signal of ``net`` fires at ``threshold``.
 
     Args:
         agent: the agent that acts otherwise (``reset``/``act``, e.g. ``PolicyAgent``).
-        net: a goal-bearing network (``load_bearing_net``), put in eval mode.
-        below: metres of predicted distance under which it stops (``-inf``: never).
+        net: a goal-bearing network (``load_bearing_net``: STOP where its predicted distance
+            is under ``threshold`` m) or a near-goal detector (``load_near_goal_net``: STOP
+            where its probability is above ``threshold``), or a signal (``as_signal``).
+        threshold: where it fires (the signal's ``never``, -inf or inf: never).
     """
 
-    def __init__(self, agent, net: BearingNet, below: float):
-        if not math.isfinite(below) and below != -math.inf:
-            raise ValueError(f"NearGoalStop: below must be a finite number of metres (or "
-                             f"-inf: never), got {below}")
-        self.agent, self.net, self.below = agent, net.eval(), float(below)
-        self.name = f"{getattr(agent, 'name', 'agent')} + STOP under {below:g} m"
+    def __init__(self, agent, net, threshold: float):
+        self.signal = as_signal(net)
+        if not math.isfinite(threshold) and threshold != self.signal.never:
+            raise ValueError(f"NearGoalStop: threshold must be a finite number (or "
+                             f"{self.signal.never}: never), got {threshold}")
+        self.agent, self.threshold = agent, float(threshold)
+        self.name = f"{getattr(agent, 'name', 'agent')} + {self.signal.describe(threshold)}"
         self.goal_features: torch.Tensor | None = None
 
     def reset(self, env, obs, info) -> None:
@@ -64,9 +137,9 @@ class NearGoalStop:
     @torch.no_grad()
     def act(self, env, obs, info) -> int:
         if self.goal_features is None:
-            self.goal_features = self.net.encode(torch.as_tensor(obs["goal"])[None])
-        d = predicted_distance(self.net, torch.as_tensor(obs["rgb"])[None], self.goal_features)
-        if d[0] < self.below:
+            self.goal_features = self.signal.encode(torch.as_tensor(obs["goal"])[None])
+        s = self.signal.score(torch.as_tensor(obs["rgb"])[None], self.goal_features)
+        if self.signal.fires(s, self.threshold)[0]:
             return int(Action.STOP)
         return self.agent.act(env, obs, info)
 
@@ -80,8 +153,9 @@ class NearGoalStop:
 class Replayed:
     """One stored episode's poses, as ``replay_episode`` measured them.
 
-    ``predicted[t]`` / ``true[t]``: predicted and geodesic distance (m) at the pose where the
-    agent took its t-th action (t < episode_length); ``path[t]``: metres walked to reach it.
+    ``predicted[t]`` / ``true[t]``: the signal's score and the geodesic distance (m) at the
+    pose where the agent took its t-th action (t < episode_length); ``path[t]``: metres
+    walked to reach it.
     """
 
     row: dict
@@ -89,10 +163,12 @@ class Replayed:
     true: np.ndarray
     path: np.ndarray
     radius: float
+    signal: object = DistanceSignal
 
-    def cut(self, below: float) -> dict:
-        """The episode as ``NearGoalStop(below)`` around the same agent would have run it."""
-        hits = np.flatnonzero(self.predicted < below)
+    def cut(self, threshold: float) -> dict:
+        """The episode as ``NearGoalStop(threshold)`` around the same agent would have run
+        it."""
+        hits = np.flatnonzero(self.signal.fires(self.predicted, threshold))
         if not hits.size:
             return dict(self.row)
         t = int(hits[0])
@@ -103,7 +179,7 @@ class Replayed:
         traj = self.row["trajectory"][:t + 1]
         row.update(success=ok, spl=spl(ok, d0, walked), soft_spl=soft_spl(d, d0, d0, walked),
                    distance_to_goal=d, path_length=walked, episode_length=t + 1, stopped=True,
-                   trajectory=traj + [traj[-1]], stop_rule=below)
+                   trajectory=traj + [traj[-1]], stop_rule=threshold)
         return row
 
 
@@ -113,10 +189,11 @@ def _episode(row: dict) -> Episode:
                    float(row["geodesic_distance"]), row["difficulty"], goal_radius=None)
 
 
-def replay_episode(env: ImageNavEnv, net: BearingNet, row: dict, batch: int = 64) -> Replayed:
-    """Re-renders ``row``'s trajectory in ``env`` (the camera the agent had) and predicts
-    the goal's distance at every pose the agent acted at. A row whose recomputed end does
-    not match its stored one (another house, grid or episode) is an error naming it."""
+def replay_episode(env: ImageNavEnv, net, row: dict, batch: int = 64) -> Replayed:
+    """Re-renders ``row``'s trajectory in ``env`` (the camera the agent had) and scores
+    every pose the agent acted at with ``net``'s signal (``as_signal``). A row whose
+    recomputed end does not match its stored one (another house, grid or episode) is an error
+    naming it."""
     where = f"episode {row.get('episode_id')!r} (scene {row.get('scene_id')!r})"
     if "trajectory" not in row:
         raise ValueError(f"{where}: no trajectory (replay the run's episodes.json, not a "
@@ -125,11 +202,12 @@ def replay_episode(env: ImageNavEnv, net: BearingNet, row: dict, batch: int = 64
     poses, n = row["trajectory"], int(row["episode_length"])
     if len(poses) != n + 1:
         raise ValueError(f"{where}: {len(poses)} poses for {n} steps (expected steps + 1)")
-    goal = net.encode(torch.as_tensor(obs["goal"])[None])
+    signal = as_signal(net)
+    goal = signal.encode(torch.as_tensor(obs["goal"])[None])
     pred = []
     for i in range(0, n, batch):
         rgb = np.stack([env.panorama_at(*p) for p in poses[i:min(n, i + batch)]])
-        pred.append(predicted_distance(net, torch.as_tensor(rgb), goal))
+        pred.append(signal.score(torch.as_tensor(rgb), goal))
     true = np.array([env.distance_at(p[0], p[1]) for p in poses[:n]])
     walked, path = 0.0, [0.0]
     for a, b in zip(poses[:n - 1], poses[1:n]):  # summed in the env's order: the same floats
@@ -141,10 +219,10 @@ def replay_episode(env: ImageNavEnv, net: BearingNet, row: dict, batch: int = 64
                          f"{row['distance_to_goal']:.3f} m in the file: not the env it ran in "
                          "(split, scenes, grid)")
     return Replayed(row, np.concatenate(pred) if pred else np.zeros(0), true,
-                    np.array(path[:n]), env.success_radius)
+                    np.array(path[:n]), env.success_radius, signal)
 
 
-def replay(env: ImageNavEnv, net: BearingNet, rows: list[dict], batch: int = 64,
+def replay(env: ImageNavEnv, net, rows: list[dict], batch: int = 64,
            progress=None) -> list[Replayed]:
     """``replay_episode`` on every row (``progress(i, n)`` after each, if given)."""
     out = []
@@ -155,6 +233,7 @@ def replay(env: ImageNavEnv, net: BearingNet, rows: list[dict], batch: int = 64,
     return out
 
 
-def fired(replayed: list[Replayed], below: float) -> float:
+def fired(replayed: list[Replayed], threshold: float) -> float:
     """The fraction of episodes the rule ends (at or before where they ended)."""
-    return float(np.mean([bool((r.predicted < below).any()) for r in replayed]))
+    return float(np.mean([bool(r.signal.fires(r.predicted, threshold).any())
+                          for r in replayed]))

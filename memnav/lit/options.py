@@ -193,6 +193,20 @@ class EvalConfig:
     stop_below: float | None = None
     """STOP wherever the policy's goal-bearing network predicts the goal within this many
     metres (``memnav.eval.stop_rule``; not in the paper). None: the policy alone decides."""
+    stop_detector: str | None = None
+    """A near-goal detector checkpoint (``configs/near_goal/``): STOP wherever its probability
+    that the goal is within the success radius is above ``stop_above`` (not in the paper)."""
+    stop_above: float = 0.5
+    """The detector's probability above which it STOPs (with ``stop_detector``)."""
+
+    def __post_init__(self):
+        if self.stop_detector is not None and self.stop_below is not None:
+            raise ValueError("evaluation: stop_below (the goal-bearing network's rule) and "
+                             "stop_detector (the near-goal detector's) are two STOP rules; "
+                             "pick one")
+        if not 0.0 <= self.stop_above <= 1.0:
+            raise ValueError(f"evaluation.stop_above: a probability in [0, 1], got "
+                             f"{self.stop_above}")
 
 
 def coerce(cls: type, value: Any):

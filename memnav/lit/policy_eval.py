@@ -25,19 +25,22 @@ from memnav.eval.agents import PolicyAgent
 from memnav.eval.harness import eval_config, run_episode, shard_range
 from memnav.eval.metrics import aggregate, as_json
 from memnav.eval.pictures import best_and_worst, memory_over_episodes
-from memnav.eval.stop_rule import NearGoalStop
+from memnav.eval.stop_rule import DistanceSignal, NearGoalStop, NearProbability
 from memnav.eval.table import markdown
 from memnav.lit.callbacks import RunSummary, run_dir
+from memnav.models.near_goal import check_detector, load_near_goal_net
 
 
 class PolicyEvaluation:
     """Mixin of ``PPOModule``: its ``evaluation`` options (``EvalConfig``) set the evaluation."""
 
     def method_name(self) -> str:
-        c, below = self.agent_config, self.evaluation.stop_below
+        c, e = self.agent_config, self.evaluation
         name = {"none": "RL baseline" + (" + data aug." if c.augment else ""),
                 "episodic": "+ episodic memory", "long_term": "+ long-term memory"}[c.memory]
-        return name if below is None else f"{name} + STOP under {below:g} m"
+        if e.stop_detector is not None:
+            return f"{name} + {NearProbability.describe(e.stop_above)}"
+        return name if e.stop_below is None else f"{name} + {DistanceSignal.describe(e.stop_below)}"
 
     def _eval_config(self, split: str):
         e, c = self.evaluation, self.agent_config
@@ -85,6 +88,12 @@ class PolicyEvaluation:
                 raise ValueError("evaluation.stop_below: the policy reads no goal-bearing "
                                  "network (model.bearing_checkpoint) to predict the distance")
             self._eval_agent = NearGoalStop(self._eval_agent, self.agent.bearing, e.stop_below)
+        if e.stop_detector is not None:
+            det = load_near_goal_net(e.stop_detector)
+            c = self.agent_config
+            check_detector(det, c.views, c.size, self._eval_env.config.success_distance,
+                           "evaluation.stop_detector")
+            self._eval_agent = NearGoalStop(self._eval_agent, det, e.stop_above)
         self._eval_results: list[dict] = []
 
     def _eval_step(self, position: int, batch_idx: int) -> None:
