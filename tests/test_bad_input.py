@@ -367,3 +367,22 @@ def test_a_stage1_checkpoint_given_as_the_bearing_network_is_refused(ckpts, caps
                                 "--model.model.bearing_checkpoint", str(path)], capsys)
     assert f"--model.model.bearing_checkpoint: bearing_checkpoint {path}" in line
     assert "expected a goal-bearing network" in line
+
+
+NEAR_GOAL_CPU = str(ROOT / "configs/near_goal/cpu.yaml")
+
+
+@pytest.mark.parametrize("name, said", [("missing", "no such file"),
+                                        ("stage2", "this is a stage-2 (PPO) checkpoint")])
+def test_a_bad_near_goal_stage1_checkpoint_names_the_flag(ckpts, capsys, name, said):
+    path = ckpts.get(name, ckpts["stage1"].with_name("missing.ckpt"))
+    line = refused(lit_main(), ["fit", "--config", NEAR_GOAL_CPU,
+                                "--model.near_goal.stage1_checkpoint", str(path)], capsys)
+    assert f"--model.near_goal.stage1_checkpoint {path}: {said}" in line
+    assert "Union" not in line
+
+
+def test_near_goal_houses_that_are_held_out_are_refused(capsys):
+    line = refused(lit_main(), ["fit", "--config", NEAR_GOAL_CPU,
+                                "--model.near_goal.train_scenes", "split:test:3"], capsys)
+    assert "near_goal.train_scenes: holds val/test-split houses" in line

@@ -26,6 +26,7 @@ from memnav.models.encoder import check_view_size
 STAGE2_MODULES = ("memnav.lit.ppo.PPOModule", "memnav.lit.imitation.ImitationModule")
 STAGE1_DATA = "memnav.lit.reach_data.ReachabilityData"
 BEARING_MODULE = "memnav.lit.bearing.BearingModule"
+NEAR_GOAL_MODULE = "memnav.lit.near_goal.NearGoalModule"
 
 
 def _as_dict(value: Any) -> dict:
@@ -50,6 +51,8 @@ def check_config(cfg: Any) -> None:
         check_stage2(class_path, init)
     if class_path == BEARING_MODULE:
         check_bearing_stage(class_path, init)
+    if class_path == NEAR_GOAL_MODULE:
+        check_near_goal_stage(init)
     data_path, data = _class_and_args(cfg.get("data") if hasattr(cfg, "get") else None)
     if data_path == STAGE1_DATA and "size" in data:
         check_view_size(data["size"], "--data.size")
@@ -70,6 +73,21 @@ def check_bearing_stage(class_path: str, init: dict) -> None:
     if bearing.get("stage1_checkpoint"):
         check_stage1_file(bearing["stage1_checkpoint"], f"{flag}.stage1_checkpoint")
     check_groups(class_path, init)
+
+
+def check_near_goal_stage(init: dict) -> None:
+    """The near-goal stage's (``NearGoalModule``) stage-1 checkpoint and view size, then its
+    options (``NearGoalConfig`` names a bad value)."""
+    from memnav.lit.near_goal import NearGoalConfig
+    from memnav.lit.options import coerce
+
+    near = _as_dict(init.get("near_goal"))
+    flag = "--model.near_goal"
+    if "size" in near:
+        check_view_size(near["size"], f"{flag}.size")
+    if near.get("stage1_checkpoint"):
+        check_stage1_file(near["stage1_checkpoint"], f"{flag}.stage1_checkpoint")
+    coerce(NearGoalConfig, near)
 
 
 def check_stage2(class_path: str, init: dict) -> None:
