@@ -21,9 +21,10 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, IterableDataset
 
+from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.render import CameraConfig
 from memnav.envs.scene_ids import SceneSplits
-from memnav.lit.near_goal_data import NearGoalData, PoseBands, roc_auc, scenes_of
+from memnav.lit.near_goal_data import NearGoalData, PoseBands, roc_auc
 from memnav.lit.options import Sources, coerce
 from memnav.models.near_goal import NearGoalNet
 from memnav.models.reachability import load_reachability_net
@@ -90,7 +91,7 @@ class NearGoalConfig:
             raise ValueError(f"near_goal.lr: must be > 0, got {self.lr}")
         self.bands  # checks the bands
         held_out = {s for split in ("val", "test") for s in SceneSplits().scene_ids(split)}
-        seen = sorted(held_out.intersection(scenes_of(self.train_scenes)))
+        seen = sorted(held_out.intersection(resolve_scenes(self.train_scenes)))
         if seen:
             raise ValueError(f"near_goal.train_scenes: holds val/test-split houses {seen[:3]}"
                              f"{' ...' if len(seen) > 3 else ''}; train on train-side houses")
@@ -105,7 +106,8 @@ class NearGoalConfig:
     def data(self, split: str) -> NearGoalData:
         """The train or val poses' dataset."""
         if split == "train":
-            scenes, goals, seed = scenes_of(self.train_scenes), self.goals_per_scene, self.seed
+            scenes = tuple(resolve_scenes(self.train_scenes))
+            goals, seed = self.goals_per_scene, self.seed
         else:
             scenes = tuple(SceneSplits().scene_ids("val")[:self.val_scenes])
             goals, seed = self.val_goals_per_scene, 1_000_003 + self.seed

@@ -17,7 +17,6 @@ on (seed, k): the data are the same whatever the number of worker processes.
 from __future__ import annotations
 
 import io
-import json
 import math
 import multiprocessing as mp
 from dataclasses import asdict, dataclass
@@ -26,7 +25,6 @@ from pathlib import Path
 import numpy as np
 
 from memnav.atomic import write_bytes_atomic, write_json_atomic
-from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.render import CameraConfig
 from memnav.lit.expert_data import settings_key
@@ -207,11 +205,6 @@ def _render_chunk(job: tuple[NearGoalData, int]) -> int:
     return k
 
 
-def scenes_of(source) -> tuple[str, ...]:
-    """A scene source (ids, 'procedural:A-B', 'split:NAME[:N]', directories) as ids."""
-    return tuple(resolve_scenes(source))
-
-
 def roc_auc(score: np.ndarray, positive: np.ndarray) -> float:
     """The probability that a random positive scores above a random negative (ties: half),
     i.e. the area under the ROC curve; nan without both classes."""
@@ -223,7 +216,3 @@ def roc_auc(score: np.ndarray, positive: np.ndarray) -> float:
         return float("nan")
     ranks = rankdata(score)
     return float((ranks[positive].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
-
-
-def meta_of(path: str | Path) -> dict:
-    return json.loads((Path(path) / "meta.json").read_text())
