@@ -351,13 +351,20 @@ def test_a_mistyped_option_is_one_line_naming_its_group(capsys):
 BEARING_CPU = str(ROOT / "configs/bearing/cpu.yaml")
 
 
+NEAR_GOAL_CPU = str(ROOT / "configs/near_goal/cpu.yaml")
+
+
+@pytest.mark.parametrize("config, group", [(BEARING_CPU, "bearing"),
+                                           (NEAR_GOAL_CPU, "near_goal")])
 @pytest.mark.parametrize("name, said", [("missing", "no such file"),
                                         ("stage2", "this is a stage-2 (PPO) checkpoint")])
-def test_a_bad_bearing_stage1_checkpoint_names_the_flag(ckpts, capsys, name, said):
+def test_a_bad_side_stage1_checkpoint_names_the_flag(ckpts, capsys, name, said, config, group):
+    """The goal-bearing and near-goal stages name their stage-1 flag for a missing file and
+    for a checkpoint of another kind."""
     path = ckpts.get(name, ckpts["stage1"].with_name("missing.ckpt"))
-    line = refused(lit_main(), ["fit", "--config", BEARING_CPU,
-                                "--model.bearing.stage1_checkpoint", str(path)], capsys)
-    assert f"--model.bearing.stage1_checkpoint {path}: {said}" in line
+    flag = f"--model.{group}.stage1_checkpoint"
+    line = refused(lit_main(), ["fit", "--config", config, flag, str(path)], capsys)
+    assert f"{flag} {path}: {said}" in line
     assert "expected a stage-1 (reachability) checkpoint" in line and "Union" not in line
 
 
@@ -369,17 +376,23 @@ def test_a_stage1_checkpoint_given_as_the_bearing_network_is_refused(ckpts, caps
     assert "expected a goal-bearing network" in line
 
 
-NEAR_GOAL_CPU = str(ROOT / "configs/near_goal/cpu.yaml")
+def test_a_wrong_near_goal_input_is_refused_naming_the_flag(ckpts, tmp_path, capsys):
+    """``model.near_goal_checkpoint``: a stage-1 file is not a detector, and a detector
+    trained for another view size than the policy's is named with both sizes."""
+    import torch
 
+    from memnav.models.near_goal import NearGoalNet, save_near_goal_net
 
-@pytest.mark.parametrize("name, said", [("missing", "no such file"),
-                                        ("stage2", "this is a stage-2 (PPO) checkpoint")])
-def test_a_bad_near_goal_stage1_checkpoint_names_the_flag(ckpts, capsys, name, said):
-    path = ckpts.get(name, ckpts["stage1"].with_name("missing.ckpt"))
-    line = refused(lit_main(), ["fit", "--config", NEAR_GOAL_CPU,
-                                "--model.near_goal.stage1_checkpoint", str(path)], capsys)
-    assert f"--model.near_goal.stage1_checkpoint {path}: {said}" in line
-    assert "Union" not in line
+    flag = "--model.model.near_goal_checkpoint"
+    path = ckpts["stage1"]
+    line = refused(lit_main(), ["fit", "--config", PPO_CPU, flag, str(path)], capsys)
+    assert f"{flag}: near-goal checkpoint {path}: expected a near-goal detector" in line
+    torch.manual_seed(0)
+    small = tmp_path / "near16.pt"
+    save_near_goal_net(NearGoalNet("small", "batch", views=4), small,
+                       trained={"views": 4, "size": 16, "radius": 1.0})
+    line = refused(lit_main(), ["fit", "--config", PPO_CPU, flag, str(small)], capsys)
+    assert f"{flag}: the near-goal detector {small} was trained for size 16 (here 64)" in line
 
 
 def test_near_goal_houses_that_are_held_out_are_refused(capsys):

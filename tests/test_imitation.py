@@ -3,7 +3,6 @@
 that learns to navigate a small house."""
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -357,12 +356,12 @@ def test_datasets_from_before_goals_per_start_keep_their_key(tmp_path):
     assert "goals_per_start" not in old and new.pop("goals_per_start") == 1 and new == old
 
 
-def test_training_reads_what_acting_read(stage1, bearing_ckpt, tmp_path):
+def test_training_reads_what_acting_read(stage1, bearing_ckpt, near_goal_ckpt, tmp_path):
     """The imitation loss's logits equal the acting agent's at every stored step, replaying
     each worker stream with the actions taken: LSTM state, previous actions, episodic and
     long-term memories (rebuilt from the stored frames), R(x_t, goal), the goal-bearing
-    network's prediction, the view-goal similarities and the goal fused into the LSTM
-    input."""
+    network's prediction, the near-goal probability, the view-goal similarities and the goal
+    fused into the LSTM input."""
     import torch
 
     from memnav.lit.imitation import ImitationModule
@@ -372,7 +371,8 @@ def test_training_reads_what_acting_read(stage1, bearing_ckpt, tmp_path):
         model=dict(backbone="small", size=16, hidden=32, head_hidden=32, memory="long_term",
                    reachability_checkpoint=stage1, encoder_checkpoint=stage1,
                    freeze_encoder=True, augment=False, goal_reachability=True,
-                   view_similarity=True, goal_fusion=True, bearing_checkpoint=bearing_ckpt),
+                   view_similarity=True, goal_fusion=True, bearing_checkpoint=bearing_ckpt,
+                   near_goal_checkpoint=near_goal_ckpt),
         imitation=dict(episodes=4, dagger_rounds=1, dagger_episodes=4, beta=0.5,
                        collect_workers=2, data_root=str(tmp_path)),
         task=corridor_task(max_steps=30),
@@ -383,7 +383,8 @@ def test_training_reads_what_acting_read(stage1, bearing_ckpt, tmp_path):
     module._cache = cache
     eps = cache["episodes"]
     assert {r.round for r in eps} == {0, 1} and cache["memory"].max() >= 0
-    assert module.policy.config.goal_signals == 4 and cache["bearing"].shape[1] == 3
+    assert module.policy.config.goal_signals == 5 and cache["bearing"].shape[1] == 3
+    assert cache["near"].shape == (cache["offsets"][-1],) and cache["near"].std() > 0
     module.agent.eval()
     with torch.no_grad():
         logits = module.forward_batch(module._batch(list(range(len(eps)))))

@@ -99,29 +99,34 @@ def test_update_recomputes_act_time_outputs(memory, score, aux, frozen, stage1_c
     m.teardown("fit")
 
 
-def test_the_policy_reads_the_bearing_networks_prediction(stage1_ckpt, bearing_ckpt, tmp_path):
-    """With ``bearing_checkpoint`` the policy reads R(x_t, goal) and the frozen bearing
-    network's (cos, sin, distance) of every step's panorama and goal; the update recomputes
-    the act-time outputs; a checkpoint rebuilds the network without its file; and a bad file
-    is named."""
+def test_the_policy_reads_the_bearing_networks_prediction(stage1_ckpt, bearing_ckpt,
+                                                          near_goal_ckpt, tmp_path):
+    """With ``bearing_checkpoint`` and ``near_goal_checkpoint`` the policy reads R(x_t, goal),
+    the frozen bearing network's (cos, sin, distance) and the near-goal detector's probability
+    of every step's panorama and goal; the update recomputes the act-time outputs; a
+    checkpoint rebuilds both networks without their files; and a bad file is named."""
     from pathlib import Path
 
     from memnav.models.agent import MemoryAgent
     from memnav.models.bearing import load_bearing_net
+    from memnav.models.near_goal import load_near_goal_net
 
     torch.manual_seed(0)
     m = PPOModule(**tiny(model=dict(augment=False, goal_reachability=True,
                                     reachability_checkpoint=stage1_ckpt,
-                                    bearing_checkpoint=bearing_ckpt)))
+                                    bearing_checkpoint=bearing_ckpt,
+                                    near_goal_checkpoint=near_goal_ckpt)))
     m.policy.eval()
     ro = m.collect()
-    assert ro.goal_score.shape == (6, 2, 4)
-    net = load_bearing_net(bearing_ckpt)
+    assert ro.goal_score.shape == (6, 2, 5)
+    net, det = load_bearing_net(bearing_ckpt), load_near_goal_net(near_goal_ckpt)
     with torch.no_grad():
         want = torch.stack([net(ro.rgb[t], ro.goal[t]) for t in range(6)])
+        near = torch.stack([torch.sigmoid(det(ro.rgb[t], ro.goal[t])) for t in range(6)])
         reach = torch.stack([torch.sigmoid(m.agent.reach(ro.rgb[t], ro.goal[t]))
                              for t in range(6)])
-    assert torch.allclose(ro.goal_score[..., 1:], want, atol=1e-5)
+    assert torch.allclose(ro.goal_score[..., 1:4], want, atol=1e-5)
+    assert torch.allclose(ro.goal_score[..., 4], near, atol=1e-5) and near.std() > 0
     assert torch.allclose(ro.goal_score[..., 0], reach, atol=1e-5)
     assert not torch.equal(ro.goal[0], ro.goal[-1])  # the cached goal features followed
     logprob, _, value, _ = m.evaluate(ro, torch.arange(2))
@@ -131,18 +136,23 @@ def test_the_policy_reads_the_bearing_networks_prediction(stage1_ckpt, bearing_c
             "pytorch-lightning_version": L.__version__}
     m.on_save_checkpoint(ckpt)
     torch.save(ckpt, tmp_path / "ppo.ckpt")
-    moved = tmp_path / "moved.pt"
-    Path(bearing_ckpt).rename(moved)
+    moved = [tmp_path / "moved.pt", tmp_path / "moved_near.pt"]
+    Path(bearing_ckpt).rename(moved[0])
+    Path(near_goal_ckpt).rename(moved[1])
     try:
         agent = MemoryAgent.from_checkpoint(tmp_path / "ppo.ckpt")
     finally:
-        moved.rename(bearing_ckpt)
+        moved[0].rename(bearing_ckpt)
+        moved[1].rename(near_goal_ckpt)
     with torch.no_grad():
-        assert torch.allclose(agent.goal_score(ro.rgb[0], ro.goal[0])[:, 1:], want[0],
-                              atol=1e-5)
+        got = agent.goal_score(ro.rgb[0], ro.goal[0])
+    assert torch.allclose(got[:, 1:4], want[0], atol=1e-5)
+    assert torch.allclose(got[:, 4], near[0], atol=1e-5)
     torch.save({"state_dict": {}}, tmp_path / "bad.pt")
     with pytest.raises(ValueError, match=r"bearing_checkpoint .*bad\.pt: expected"):
         PPOModule(**tiny(model=dict(bearing_checkpoint=str(tmp_path / "bad.pt"))))
+    with pytest.raises(ValueError, match=r"near-goal checkpoint .*bad\.pt: expected"):
+        PPOModule(**tiny(model=dict(near_goal_checkpoint=str(tmp_path / "bad.pt"))))
 
 
 def test_policy_agent_caching_the_goal_acts_as_without(stage1_ckpt):

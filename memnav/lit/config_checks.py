@@ -63,15 +63,22 @@ def check_stage1_file(path: str, label: str) -> None:
     require_kind(read_checkpoint(path, STAGE1, label), path, (STAGE1,), label)
 
 
+def _check_stage1_group(init: dict, group: str) -> dict:
+    """A side stage's group ``--model.<group>`` (the goal-bearing and near-goal stages): its
+    view size and its stage-1 checkpoint; returns the group's options."""
+    opts = _as_dict(init.get(group))
+    flag = f"--model.{group}"
+    if "size" in opts:
+        check_view_size(opts["size"], f"{flag}.size")
+    if opts.get("stage1_checkpoint"):
+        check_stage1_file(opts["stage1_checkpoint"], f"{flag}.stage1_checkpoint")
+    return opts
+
+
 def check_bearing_stage(class_path: str, init: dict) -> None:
     """The goal-bearing stage's (``BearingModule``) arguments: its stage-1 checkpoint, its
     view size, then its option groups."""
-    bearing = _as_dict(init.get("bearing"))
-    flag = "--model.bearing"
-    if "size" in bearing:
-        check_view_size(bearing["size"], f"{flag}.size")
-    if bearing.get("stage1_checkpoint"):
-        check_stage1_file(bearing["stage1_checkpoint"], f"{flag}.stage1_checkpoint")
+    _check_stage1_group(init, "bearing")
     check_groups(class_path, init)
 
 
@@ -81,13 +88,7 @@ def check_near_goal_stage(init: dict) -> None:
     from memnav.lit.near_goal import NearGoalConfig
     from memnav.lit.options import coerce
 
-    near = _as_dict(init.get("near_goal"))
-    flag = "--model.near_goal"
-    if "size" in near:
-        check_view_size(near["size"], f"{flag}.size")
-    if near.get("stage1_checkpoint"):
-        check_stage1_file(near["stage1_checkpoint"], f"{flag}.stage1_checkpoint")
-    coerce(NearGoalConfig, near)
+    coerce(NearGoalConfig, _check_stage1_group(init, "near_goal"))
 
 
 def check_stage2(class_path: str, init: dict) -> None:
@@ -115,6 +116,14 @@ def check_stage2(class_path: str, init: dict) -> None:
             load_bearing_net(agent["bearing_checkpoint"])
         except ValueError as e:
             raise ValueError(f"{flag}.bearing_checkpoint: {e}") from e
+    if agent.get("near_goal_checkpoint"):
+        from memnav.models.near_goal import check_detector, load_near_goal_net
+        where = f"{flag}.near_goal_checkpoint"
+        try:
+            net = load_near_goal_net(agent["near_goal_checkpoint"])
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from e
+        check_detector(net, agent.get("views", 4), agent["size"], None, where)
     init_ckpt = init.get("init_checkpoint")
     if init_ckpt:
         label = "--model.init_checkpoint"

@@ -286,7 +286,7 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         stream order), frozen features where the encoder is frozen and nothing augments (or
         ``augment_copies`` augmented draws of them).
         Each episode's frames are encoded once per run (``_encoded``), not once per round."""
-        ds, eps = self.dataset, self.episodes()
+        eps = self.episodes()
         offsets = np.cumsum([0] + [r.length for r in eps])
         pos = np.concatenate([np.arange(r.start, r.stop) for r in eps])
         cache = {"episodes": eps, "offsets": offsets, "pos": pos}
@@ -295,8 +295,9 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             if key in per[0]:
                 cache[key] = torch.cat([p[key] for p in per])
                 cache["goal_" + key] = torch.stack([p["goal_" + key] for p in per])
-        if "bearing" in per[0]:
-            cache["bearing"] = torch.cat([p["bearing"] for p in per])
+        for key in ("bearing", "near"):
+            if key in per[0]:
+                cache[key] = torch.cat([p[key] for p in per])
         if self.agent.config.memory != "none":
             cache["memory"] = self._replay_memories(eps, offsets, cache["emb"])
         return cache
@@ -307,7 +308,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         embeddings of its frames and goal (``emb``, ``goal_emb``) where the agent has a
         stage-1 network, per-view features (``feats``, ``goal_feats``) where it caches them
         (``(L, K, V, D)`` and ``(K, V, D)`` for ``augment_copies`` K), the goal-bearing
-        network's prediction at every frame (``bearing``) where it has one."""
+        network's prediction (``bearing``) and the near-goal probability (``near``) at every
+        frame where the agent reads them."""
         store = self._encodings
         if rec.n in store:
             return store[rec.n]
@@ -335,6 +337,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
                 out["goal_emb"] = agent.reach.embed(goal)[0].cpu()
         if agent.bearing is not None:
             out["bearing"] = agent.bearing.predict(frames, agent.bearing.encode(goal)).cpu()
+        if agent.near is not None:
+            out["near"] = torch.sigmoid(agent.near.predict(frames, agent.near.encode(goal))).cpu()
         agent.train(training)
         store[rec.n] = out
         return out
@@ -509,11 +513,14 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             e_obs[valid] = c["emb"][gv].to(dev)
             e_goal = c["goal_emb"][eps].to(dev)[col]
             score = torch.sigmoid(agent.reach.logits(e_obs, e_goal))
-        bearing = None
+        bearing = near = None
         if "bearing" in c:
             bearing = torch.zeros(T, B, c["bearing"].shape[1], device=dev)
             bearing[valid] = c["bearing"][gv].to(dev)
-        score = join_goal_signals(score, bearing)
+        if "near" in c:
+            near = torch.zeros(T, B, device=dev)
+            near[valid] = c["near"][gv].to(dev)
+        score = join_goal_signals(score, bearing, near)
         shape = feats.new_zeros(1).expand(T, B, 1, 1, 1, 1)  # features given: shapes only
         out = pol(shape, shape, batch["prev_action"], pol.initial_state(B, dev),
                   batch["not_done"], memory, score, features=(feats, goal_feats),

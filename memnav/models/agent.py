@@ -27,6 +27,7 @@ from memnav.models.checkpoints import (IMITATION, STAGE1, STAGE2, kind_of, read_
 from memnav.models.encoder import PanoramaEncoder, check_view_size
 from memnav.models.goal_cache import GoalCache, GoalCaches
 from memnav.models.memory import MemoryConfig, NoveltyMemory
+from memnav.models.near_goal import NearGoalNet, check_detector, load_near_goal_net
 from memnav.models.policy import ActorCritic, PolicyConfig
 from memnav.models.reachability import ReachabilityNet, load_reachability_net
 
@@ -74,6 +75,9 @@ class AgentConfig:
     bearing_checkpoint: str | None = None
     """A goal-bearing network (``scripts/probe_goal_bearing.py --save``) whose frozen
     prediction of the goal's bearing and distance the policy reads (not in the paper)."""
+    near_goal_checkpoint: str | None = None
+    """A near-goal detector (``configs/near_goal/cpu.yaml``) whose frozen probability that
+    the goal is within the success radius the policy reads (not in the paper)."""
     aux_head: bool = False
     """A head predicting the shortest path's direction and distance, trained by PPO's
     ``aux_coef`` from privileged labels (not in the paper; the actor never reads it)."""
@@ -98,13 +102,17 @@ class AgentConfig:
                             long_term_capacity=100 if self.memory == "long_term" else 0)
 
 
-def join_goal_signals(score: torch.Tensor | None, bearing: torch.Tensor | None
-                      ) -> torch.Tensor | None:
-    """The policy's ``goal_score`` input: R(x_t, goal) ``(...)``, the bearing network's
-    ``(..., 3)``, or both ``(..., 4)`` with R first; None without either."""
-    if score is None or bearing is None:
-        return score if bearing is None else bearing
-    return torch.cat([score.unsqueeze(-1), bearing], -1)
+def join_goal_signals(score: torch.Tensor | None, bearing: torch.Tensor | None,
+                      near: torch.Tensor | None = None) -> torch.Tensor | None:
+    """The policy's ``goal_score`` input, in ``PolicyConfig.goal_signals`` order: R(x_t, goal)
+    ``(...)``, the bearing network's ``(..., 3)``, the near-goal probability ``(...)``, those
+    given concatenated on the last axis (one number alone stays ``(...)``); None without any."""
+    parts = [x.unsqueeze(-1) if scalar else x
+             for x, scalar in ((score, True), (bearing, False), (near, True)) if x is not None]
+    if not parts:
+        return None
+    out = torch.cat(parts, -1)
+    return out.squeeze(-1) if out.shape[-1] == 1 else out
 
 
 class ActResult(NamedTuple):
@@ -127,8 +135,8 @@ class ActResult(NamedTuple):
     memory: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None
     """(embeddings, valid, kind) the policy attended to."""
     goal_score: torch.Tensor | None
-    """``(N,)`` R(x_t, goal) and/or ``(N, 3)`` the goal's bearing, when the policy reads
-    them (``MemoryAgent.goal_score``)."""
+    """What the policy read of the goal from frozen networks (``MemoryAgent.goal_score``:
+    R(x_t, goal), the goal's bearing, the near-goal probability), None if nothing."""
     features: tuple[torch.Tensor, torch.Tensor] | None
     """Per-view features of rgb and goal ``(N, V, D)`` when ``caches_features``."""
     attention: torch.Tensor | None
@@ -170,16 +178,22 @@ class MemoryAgent(nn.Module):
     """
 
     def __init__(self, config: AgentConfig, reach: ReachabilityNet | None = None,
-                 encoder_norm: str | None = None, bearing: BearingNet | None = None):
+                 encoder_norm: str | None = None, bearing: BearingNet | None = None,
+                 near: NearGoalNet | None = None):
         super().__init__()
         self.config = c = config
-        self.reach = self.bearing = None
+        self.reach = self.bearing = self.near = None
         if c.needs_reachability:
             reach = reach if reach is not None else load_reachability_net(c.reachability_checkpoint)
             self.reach = reach.eval().requires_grad_(False)
         if c.bearing_checkpoint:
             bearing = bearing if bearing is not None else load_bearing_net(c.bearing_checkpoint)
             self.bearing = bearing.eval().requires_grad_(False)
+        if c.near_goal_checkpoint:
+            if near is None:
+                near = load_near_goal_net(c.near_goal_checkpoint)
+                check_detector(near, c.views, c.size, None, "model.near_goal_checkpoint")
+            self.near = near.eval().requires_grad_(False)
         g, norm = None, encoder_norm or "group"
         if c.encoder_checkpoint and encoder_norm is None:
             g = load_reachability_net(c.encoder_checkpoint).g
@@ -192,7 +206,7 @@ class MemoryAgent(nn.Module):
             memory=c.memory != "none",
             memory_dim=self.reach.embed_dim if self.reach is not None else 512,
             stop_bias=c.stop_bias, goal_score=c.goal_reachability,
-            goal_bearing=self.bearing is not None,
+            goal_bearing=self.bearing is not None, goal_near=self.near is not None,
             aux_outputs=AUX_OUTPUTS if c.aux_head else 0, freeze_encoder=c.freeze_encoder,
             view_similarity=c.view_similarity, goal_fusion=c.goal_fusion,
             head_hidden=c.head_hidden))
@@ -221,28 +235,32 @@ class MemoryAgent(nn.Module):
         known = {f.name for f in fields(AgentConfig)}
         config = AgentConfig(**{k: v for k, v in dict(model).items() if k in known})
         weights = {k.removeprefix("agent."): v for k, v in sd.items() if k.startswith("agent.")}
-        reach = bearing = None
+        reach = bearing = near = None
         extra = ckpt.get("memnav", {})
         if config.needs_reachability and extra.get("reachability_net"):
             reach = ReachabilityNet(**extra["reachability_net"])
         if config.bearing_checkpoint and extra.get("bearing_net"):
             bearing = BearingNet(**extra["bearing_net"])
-        agent = cls(config, reach, encoder_norm=extra.get("encoder_norm"), bearing=bearing)
+        if config.near_goal_checkpoint and extra.get("near_goal_net"):
+            near = NearGoalNet(**extra["near_goal_net"])
+        agent = cls(config, reach, encoder_norm=extra.get("encoder_norm"), bearing=bearing,
+                    near=near)
         agent.load_state_dict(weights)
         return agent.to(map_location).eval()
 
     def checkpoint_extras(self) -> dict:
         """What ``from_checkpoint`` reads from a checkpoint's ``memnav`` entry besides the
-        weights: the stage-1 and goal-bearing networks' architectures and the policy
-        encoder's norm."""
-        reach, bearing = self.reach, self.bearing
+        weights: the stage-1, goal-bearing and near-goal networks' architectures and the
+        policy encoder's norm."""
+        reach, bearing, near = self.reach, self.bearing, self.near
         return {"reachability_net": None if reach is None else dict(reach.args),
                 "bearing_net": None if bearing is None else dict(bearing.args),
+                "near_goal_net": None if near is None else dict(near.args),
                 "encoder_norm": self.policy.config.norm}
 
     def train(self, mode: bool = True) -> "MemoryAgent":
         super().train(mode)
-        for frozen in (self.reach, self.bearing):
+        for frozen in (self.reach, self.bearing, self.near):
             if frozen is not None:
                 frozen.eval()  # its BatchNorm keeps the statistics it was trained with
         return self
@@ -271,7 +289,8 @@ class MemoryAgent(nn.Module):
         # mode: acting with ``caches_features``, and evaluation)
         caches = GoalCaches(GoalCache(self.policy.encode_views),
                             None if self.reach is None else GoalCache(self.reach.embed),
-                            None if self.bearing is None else GoalCache(self.bearing.encode))
+                            None if self.bearing is None else GoalCache(self.bearing.encode),
+                            None if self.near is None else GoalCache(self.near.encode))
         return AgentState(self.policy.initial_state(n, dev),
                           torch.full((n,), self.policy.config.num_actions, device=dev),
                           torch.zeros(n, device=dev), [None] * n, memory, caches)
@@ -354,8 +373,9 @@ class MemoryAgent(nn.Module):
         (un-augmented, so acting and updating see the same values; ``caches``: the goal's
         encodings, ``embedding``: g(rgb) already computed): R(x_t, goal) ``(N,)`` of the
         stage-1 network with ``goal_reachability``, the bearing network's ``(N, 3)`` with
-        ``bearing_checkpoint``, both ``(N, 4)`` (``join_goal_signals``); else None."""
-        score = bearing = None
+        ``bearing_checkpoint``, the near-goal probability ``(N,)`` with
+        ``near_goal_checkpoint``, those given joined (``join_goal_signals``); else None."""
+        score = bearing = near = None
         with torch.no_grad():
             if self.config.goal_reachability:
                 e_goal = self.reach.embed(goal) if caches is None else caches.embedding(goal)
@@ -364,7 +384,10 @@ class MemoryAgent(nn.Module):
             if self.bearing is not None:
                 g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
                 bearing = self.bearing.predict(rgb, g)
-        return join_goal_signals(score, bearing)
+            if self.near is not None:
+                g = self.near.encode(goal) if caches is None else caches.near(goal)
+                near = torch.sigmoid(self.near.predict(rgb, g))
+        return join_goal_signals(score, bearing, near)
 
     def _uses_cached_features(self) -> bool:
         """Features from the goal caches: in training with ``caches_features``; in eval mode

@@ -11,11 +11,13 @@ would run the file's pickled code).
 
 from __future__ import annotations
 
+import io
 import warnings
 from pathlib import Path
 from typing import Any
 
 import torch
+from torch import nn
 
 STAGE1 = "a stage-1 (reachability) checkpoint"
 IMITATION = "an imitation checkpoint"
@@ -95,3 +97,35 @@ def require_kind(ckpt: dict, path: str | Path, expected: tuple[str, ...], label:
     make = how_to_make(expected[0])
     what = f"this is {kind}" if kind else "not one of memnav's checkpoints"
     raise ValueError(f"{where}: {what}; expected {want}" + (f" ({make})" if make else ""))
+
+
+def save_net(net: nn.Module, path: str | Path, **info) -> None:
+    """Writes a frozen side network (its weights, its constructor's ``net.args`` and
+    ``info``, e.g. how it was trained) atomically, for ``load_net``."""
+    from memnav.atomic import write_bytes_atomic
+
+    buf = io.BytesIO()
+    torch.save({"state_dict": net.state_dict(), "args": dict(net.args), **info}, buf)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def load_net(path: str | Path, cls: type[nn.Module], prefix: str, label: str, expected: str,
+             map_location="cpu") -> tuple[nn.Module, dict]:
+    """(the ``cls`` network, frozen and in eval mode; the file's dict) of a side stage's
+    checkpoint (weights under ``prefix``) or a ``save_net`` file. Errors start with
+    ``label path:``; ``expected`` says what the file should have been."""
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    except (OSError, RuntimeError, EOFError) as e:
+        raise ValueError(f"{label} {path}: cannot be read ({e})") from e
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt or "args" not in ckpt:
+        raise ValueError(f"{label} {path}: expected {expected}: keys 'state_dict', 'args')")
+    sd = ckpt["state_dict"]
+    if any(k.startswith(prefix) for k in sd):  # the stage's checkpoint: its module's weights
+        sd = {k.removeprefix(prefix): v for k, v in sd.items() if k.startswith(prefix)}
+    net = cls(**ckpt["args"])
+    try:
+        net.load_state_dict(sd)
+    except RuntimeError as e:
+        raise ValueError(f"{label} {path}: weights do not fit {ckpt['args']} ({e})") from e
+    return net.requires_grad_(False).eval(), ckpt

@@ -49,3 +49,5 @@ class GoalCaches(NamedTuple):
     """Stage-1 embeddings g(goal) (None without a stage-1 network)."""
     bearing: GoalCache | None = None
     """The goal-bearing network's per-view features (None without one)."""
+    near: GoalCache | None = None
+    """The near-goal detector's per-view features (None without one)."""

@@ -52,6 +52,10 @@ class PolicyConfig:
     sin of its bearing, distance / 3 m; ``memnav.models.bearing``), after R(x_t, goal) in the
     same input (not in the paper: stage 1's features hold little of the goal's direction).
     """
+    goal_near: bool = False
+    """Also read a frozen near-goal detector's probability that the goal is within the
+    success radius (``memnav.models.near_goal``), after the bearing in the same input (not in
+    the paper: a sharper "am I there?" than the bearing network's distance)."""
     view_similarity: bool = False
     """Also read the cosine similarities of every current view's features with every goal
     view's (``views**2`` numbers), in the LSTM input and the heads (not in the paper: which
@@ -74,8 +78,9 @@ class PolicyConfig:
 
     @property
     def goal_signals(self) -> int:
-        """Numbers in the ``goal_score`` input: R(x_t, goal), then the bearing network's 3."""
-        return int(self.goal_score) + 3 * int(self.goal_bearing)
+        """Numbers in the ``goal_score`` input: R(x_t, goal), the bearing network's 3, then
+        the near-goal detector's probability."""
+        return int(self.goal_score) + 3 * int(self.goal_bearing) + int(self.goal_near)
 
 
 PAIR_FEATURES = 16
