@@ -3,7 +3,8 @@
 # (configs/ppo/cpu.yaml + configs/ppo/variants/*.yaml), each trained for MINUTES minutes and
 # tested on the same held-out episodes as the baselines, then one table with the baselines
 # beside them.
-#   [RECIPE=paper|cpu|il|bearing] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES=8] [SEED=0] [OUT=runs/exp_cpu]
+#   [RECIPE=paper|cpu|il|bearing] [FINETUNE=hard] [NEAR_GOAL=1] \
+#     scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES=8] [SEED=0] [OUT=runs/exp_cpu]
 # RECIPE=paper (default): the variants as configured (paper reward, encoder trained from scratch).
 # RECIPE=cpu: each variant with configs/ppo/recipes/learning_curve_cpu.yaml's options for short
 # CPU budgets (best-progress reward, R(x_t, goal) input, auxiliary direction loss, frozen stage-1
@@ -19,6 +20,13 @@
 # FINETUNE=hard (with RECIPE=il or bearing; not in the paper): the fine-tuning also sees hard
 # episodes, 250 steps long, and a STOP short of the goal costs 0.5
 # (configs/il/finetune_hard_cpu.yaml).
+# PPO_ENV_STEPS=N: each fine-tuning stops at N env steps instead (MINUTES then only caps it),
+# so a slow or shared VM gives every variant the same experience (the results' 53,760).
+# NEAR_GOAL=1 (with RECIPE=il or bearing; not in the paper): the near-goal stage first
+# (configs/near_goal/cpu.yaml, 2,400 steps: ~10 min of rendering, ~9 of training), trained once
+# into OUT/near_goal_cpu and reused by every seed as stage 1 is; its probability that the goal
+# is within the success radius is then an input of every variant's clone and fine-tuning
+# (configs/il/near_goal_input_cpu.yaml).
 # Testing: TEST_SCENES test houses x TEST_EPISODES consecutive episodes (default 4 x 12; the
 # imitation issue's protocol is TEST_SCENES=8 TEST_EPISODES=50), TEST_MAX_STEPS steps (500) for
 # every method; the baselines add SPTM (stage 1's network), the goal-bearing walker with
@@ -62,6 +70,23 @@ case ${FINETUNE:-}:${RECIPE:-paper} in
   hard:*) echo "FINETUNE=hard: needs RECIPE=il or bearing, got '${RECIPE:-paper}'" >&2; exit 2 ;;
   *) echo "FINETUNE: expected 'hard' or nothing, got '$FINETUNE'" >&2; exit 2 ;;
 esac
+case ${NEAR_GOAL:-0}:${RECIPE:-paper} in
+  0:*) ;;
+  1:il|1:bearing)
+    detector_run=$OUT/near_goal_cpu/version_0
+    [ -f "$detector_run/summary.json" ] \
+      || $PY -m memnav.lit fit --config configs/near_goal/cpu.yaml \
+             --model.near_goal.stage1_checkpoint "$STAGE1" --trainer.max_steps 2400 \
+             --trainer.max_time 00:00:45:00 --seed_everything 0 \
+             --trainer.logger.init_args.save_dir "$OUT"
+    DETECTOR=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" \
+               "$detector_run/summary.json")
+    near=(--config configs/il/near_goal_input_cpu.yaml
+          --model.model.near_goal_checkpoint "$DETECTOR")
+    il_extra+=("${near[@]}") recipe+=("${near[@]}") ;;
+  1:*) echo "NEAR_GOAL=1: needs RECIPE=il or bearing, got '${RECIPE:-paper}'" >&2; exit 2 ;;
+  *) echo "NEAR_GOAL: expected 1 or 0, got '$NEAR_GOAL'" >&2; exit 2 ;;
+esac
 # SEED seeds training only: every seed and every method is tested on the same held-out episodes,
 # the stream of TEST_SEED (which also seeds the test's sampled actions).
 TEST_SEED=0
@@ -100,7 +125,8 @@ for variant in $VARIANTS; do
     common+=(--model.init_checkpoint "$OUT/seed$SEED/il_${variant}_cpu/version_0/checkpoints/last.ckpt")
   fi
   $PY -m memnav.lit fit "${common[@]}" --trainer.max_steps -1 \
-      --trainer.max_time "00:00:$(printf %02d "$MINUTES"):00"
+      --trainer.max_time "$(printf 00:%02d:%02d:00 $((MINUTES / 60)) $((MINUTES % 60)))" \
+      ${PPO_ENV_STEPS:+--model.ppo.max_env_steps "$PPO_ENV_STEPS"}
   ckpt="$OUT/seed$SEED/ppo_${variant}_cpu/version_0/checkpoints/last.ckpt"
   for k in $shards; do
     ${thread[@]+"${thread[@]}"} $PY -m memnav.lit test "${common[@]}" --ckpt_path "$ckpt" \

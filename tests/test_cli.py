@@ -261,12 +261,13 @@ def test_gpu_check_reports_the_overlapped_sampler_beside_the_sequential_one(tmp_
 
 def _recording_python(tmp_path):
     """A stand-in python for scripts/cpu_experiments.sh: it records each call's arguments as
-    a JSON line in the returned log, and answers the script's ``-c`` look-up of the bearing
-    checkpoint."""
+    a JSON line in the returned log, and answers the script's ``-c`` look-up of a stage's best
+    checkpoint with ``best.ckpt`` beside the summary it was asked to read."""
     log = tmp_path / "calls.jsonl"
     fake = tmp_path / "python"
     fake.write_text(f"#!{sys.executable}\nimport json, sys\n"
-                    "if sys.argv[1] == '-c':\n    print('runs/bearing.pt')\nelse:\n"
+                    "if sys.argv[1] == '-c':\n"
+                    "    print(sys.argv[3].replace('summary.json', 'best.ckpt'))\nelse:\n"
                     f"    open({str(log)!r}, 'a').write(json.dumps(sys.argv[1:]) + '\\n')\n")
     fake.chmod(0o755)
     return fake, log
@@ -385,7 +386,7 @@ def test_cpu_experiment_script_fine_tunes_on_hard_episodes(tmp_path):
                               timeout=60, cwd=root, env=dict(os.environ, PYTHON=str(fake),
                                                              VARIANTS="ep_memory", **extra))
 
-    assert run(RECIPE="bearing", FINETUNE="hard").returncode == 0
+    assert run(RECIPE="bearing", FINETUNE="hard", PPO_ENV_STEPS="53760").returncode == 0
     calls = [json.loads(line) for line in log.read_text().splitlines()]
     fits = [c for c in calls if c[:3] == ["-m", "memnav.lit", "fit"]]
     # picked by their base config, not by position: the clone's, then PPO's
@@ -398,6 +399,9 @@ def test_cpu_experiment_script_fine_tunes_on_hard_episodes(tmp_path):
         assert proc.returncode == 0, proc.stderr[-2000:]
         return yaml.safe_load(proc.stdout)["model"]["init_args"]["task"]
 
+    assert fit[fit.index("--model.ppo.max_env_steps") + 1] == "53760"
+    assert fit[fit.index("--trainer.max_time") + 1] == "00:00:14:00"  # MINUTES, Lightning's form
+    assert "--model.ppo.max_env_steps" not in clone
     fit_task, clone_task = task(fit), task(clone)
     assert fit_task["difficulties"] == ["easy", "medium", "hard"]
     assert (fit_task["max_steps"], fit_task["failed_stop_reward"]) == (250, -0.5)
@@ -406,6 +410,60 @@ def test_cpu_experiment_script_fine_tunes_on_hard_episodes(tmp_path):
     for bad in (dict(RECIPE="paper", FINETUNE="hard"), dict(RECIPE="bearing", FINETUNE="long")):
         proc = run(**bad)
         assert proc.returncode == 2 and "FINETUNE" in proc.stderr
+
+
+def test_cpu_experiment_script_feeds_the_near_goal_detector_to_every_stage_2_run(tmp_path):
+    """NEAR_GOAL=1: the near-goal stage runs once per OUT (a second seed reuses its summary),
+    and the clone, the fine-tuning and the test all resolve to its best checkpoint as the
+    policy's near-goal input; with a recipe that has no clone it is refused, naming it."""
+    import os
+    from pathlib import Path
+
+    import yaml
+
+    root = Path(__file__).parents[1]
+    fake, log = _recording_python(tmp_path)
+    out = tmp_path / "out"
+
+    def run(seed: str, **extra: str) -> list[list[str]]:
+        proc = subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", seed,
+                               str(out)], capture_output=True, text=True, timeout=60, cwd=root,
+                              env=dict(os.environ, PYTHON=str(fake), VARIANTS="ep_memory",
+                                       BASELINES="0", **extra))
+        assert proc.returncode == 0, proc.stderr
+        calls = [json.loads(line) for line in log.read_text().splitlines()]
+        log.unlink()
+        return [c for c in calls if c[:2] == ["-m", "memnav.lit"]]
+
+    def resolved(call: list[str]) -> dict:
+        proc = subprocess.run([sys.executable, *call, "--print_config"], capture_output=True,
+                              text=True, timeout=120, cwd=root)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return yaml.safe_load(proc.stdout)["model"]["init_args"]
+
+    lit = run("0", RECIPE="bearing", NEAR_GOAL="1")
+    stage = [c for c in lit if "configs/near_goal/cpu.yaml" in c]
+    assert len(stage) == 1 and len(lit) == 1 + 1 + 4  # bearing, detector, clone, fit, 2 shards
+    cfg = resolved(stage[0])
+    assert cfg["near_goal"]["stage1_checkpoint"] == "S1.ckpt"
+    detector = str(out / "near_goal_cpu" / "version_0" / "best.ckpt")
+    clone, fit, test = [c for c in lit if "configs/ppo/variants/ep_memory.yaml" in c][:3]
+    for call in (clone, fit):
+        assert resolved(call)["model"]["near_goal_checkpoint"] == detector
+    assert test[test.index("--model.model.near_goal_checkpoint") + 1] == detector
+    # a further seed: the detector's summary is on disk, so the stage does not run again
+    (out / "near_goal_cpu" / "version_0").mkdir(parents=True)
+    (out / "near_goal_cpu" / "version_0" / "summary.json").write_text("{}")
+    lit = run("1", RECIPE="bearing", NEAR_GOAL="1")
+    assert not [c for c in lit if "configs/near_goal/cpu.yaml" in c]
+    assert all(c[c.index("--model.model.near_goal_checkpoint") + 1] == detector
+               for c in lit if "configs/ppo/variants/ep_memory.yaml" in c)
+    assert not [c for c in run("0", RECIPE="bearing") if "--model.model.near_goal_checkpoint" in c]
+    for bad in (dict(RECIPE="paper", NEAR_GOAL="1"), dict(RECIPE="bearing", NEAR_GOAL="yes")):
+        proc = subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", "0",
+                               str(out)], capture_output=True, text=True, timeout=60, cwd=root,
+                              env=dict(os.environ, PYTHON=str(fake), **bad))
+        assert proc.returncode == 2 and "NEAR_GOAL" in proc.stderr, proc.stderr
 
 
 def test_paper_cluster_launcher_dry_run(tmp_path):
