@@ -74,11 +74,13 @@ case ${NEAR_GOAL:-0}:${RECIPE:-paper} in
   0:*) ;;
   1:il|1:bearing)
     detector_run=$OUT/near_goal_cpu/version_0
-    [ -f "$detector_run/summary.json" ] \
+    # trained again unless a finished run named its best checkpoint (a killed run leaves
+    # version_0 without a summary; one stopped before its first validation, none in it)
+    grep -qs '"best_checkpoint"' "$detector_run/summary.json" \
       || $PY -m memnav.lit fit --config configs/near_goal/cpu.yaml \
              --model.near_goal.stage1_checkpoint "$STAGE1" --trainer.max_steps 2400 \
              --trainer.max_time 00:00:45:00 --seed_everything 0 \
-             --trainer.logger.init_args.save_dir "$OUT"
+             --trainer.logger.init_args.save_dir "$OUT" --trainer.logger.init_args.version 0
     DETECTOR=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" \
                "$detector_run/summary.json")
     near=(--config configs/il/near_goal_input_cpu.yaml

@@ -413,9 +413,11 @@ def test_cpu_experiment_script_fine_tunes_on_hard_episodes(tmp_path):
 
 
 def test_cpu_experiment_script_feeds_the_near_goal_detector_to_every_stage_2_run(tmp_path):
-    """NEAR_GOAL=1: the near-goal stage runs once per OUT (a second seed reuses its summary),
-    and the clone, the fine-tuning and the test all resolve to its best checkpoint as the
-    policy's near-goal input; with a recipe that has no clone it is refused, naming it."""
+    """NEAR_GOAL=1: the near-goal stage runs once per OUT (a second seed reuses a finished
+    run; a run killed, or stopped with no best checkpoint, trains again into the same
+    version), and the clone, the fine-tuning and the test all resolve to its best checkpoint
+    as the policy's near-goal input; with a recipe that has no clone it is refused, naming
+    it."""
     import os
     from pathlib import Path
 
@@ -425,8 +427,8 @@ def test_cpu_experiment_script_feeds_the_near_goal_detector_to_every_stage_2_run
     fake, log = _recording_python(tmp_path)
     out = tmp_path / "out"
 
-    def run(seed: str, **extra: str) -> list[list[str]]:
-        proc = subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", seed,
+    def run(seed: str, minutes: str = "14", **extra: str) -> list[list[str]]:
+        proc = subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", minutes, seed,
                                str(out)], capture_output=True, text=True, timeout=60, cwd=root,
                               env=dict(os.environ, PYTHON=str(fake), VARIANTS="ep_memory",
                                        BASELINES="0", **extra))
@@ -446,16 +448,29 @@ def test_cpu_experiment_script_feeds_the_near_goal_detector_to_every_stage_2_run
     assert len(stage) == 1 and len(lit) == 1 + 1 + 4  # bearing, detector, clone, fit, 2 shards
     cfg = resolved(stage[0])
     assert cfg["near_goal"]["stage1_checkpoint"] == "S1.ckpt"
+    assert stage[0][stage[0].index("--trainer.logger.init_args.version") + 1] == "0"
     detector = str(out / "near_goal_cpu" / "version_0" / "best.ckpt")
     clone, fit, test = [c for c in lit if "configs/ppo/variants/ep_memory.yaml" in c][:3]
     for call in (clone, fit):
         assert resolved(call)["model"]["near_goal_checkpoint"] == detector
     assert test[test.index("--model.model.near_goal_checkpoint") + 1] == detector
-    # a further seed: the detector's summary is on disk, so the stage does not run again
-    (out / "near_goal_cpu" / "version_0").mkdir(parents=True)
-    (out / "near_goal_cpu" / "version_0" / "summary.json").write_text("{}")
-    lit = run("1", RECIPE="bearing", NEAR_GOAL="1")
+    # a killed run (no summary) or one that ended before validating (no best checkpoint)
+    # trains again; a finished one is reused by a further seed
+    summary = out / "near_goal_cpu" / "version_0" / "summary.json"
+    summary.parent.mkdir(parents=True)
+
+    def trains() -> bool:
+        return any("configs/near_goal/cpu.yaml" in c for c in run("1", RECIPE="bearing",
+                                                                 NEAR_GOAL="1"))
+
+    assert trains()
+    summary.write_text(json.dumps({"stage": "fit", "epoch": 0}))
+    assert trains()
+    summary.write_text(json.dumps({"stage": "fit", "best_checkpoint": "best.ckpt"}, indent=1))
+    lit = run("1", "100", RECIPE="bearing", NEAR_GOAL="1")
     assert not [c for c in lit if "configs/near_goal/cpu.yaml" in c]
+    fit = next(c for c in lit if c[2] == "fit" and "configs/ppo/cpu.yaml" in c)
+    assert fit[fit.index("--trainer.max_time") + 1] == "00:01:40:00"  # 100 minutes
     assert all(c[c.index("--model.model.near_goal_checkpoint") + 1] == detector
                for c in lit if "configs/ppo/variants/ep_memory.yaml" in c)
     assert not [c for c in run("0", RECIPE="bearing") if "--model.model.near_goal_checkpoint" in c]
