@@ -44,6 +44,9 @@ for variant in $VARIANTS; do  # before anything runs
   [ -f "configs/ppo/variants/$variant.yaml" ] \
     || { echo "VARIANTS: no configs/ppo/variants/$variant.yaml" >&2; exit 2; }
 done
+best_checkpoint() {  # a finished stage's best checkpoint, from RUN_DIR/summary.json
+  $PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" "$1/summary.json"
+}
 il_extra=()
 case ${RECIPE:-paper} in
   paper) recipe=() ;;
@@ -51,8 +54,7 @@ case ${RECIPE:-paper} in
   bearing)
     $PY -m memnav.lit fit --config configs/bearing/cpu.yaml --model.bearing.stage1_checkpoint "$STAGE1" \
         --seed_everything "$SEED" --trainer.logger.init_args.save_dir "$OUT/seed$SEED"
-    BEARING=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" \
-              "$OUT/seed$SEED/bearing_cpu/version_0/summary.json")
+    BEARING=$(best_checkpoint "$OUT/seed$SEED/bearing_cpu/version_0")
     il_extra=(--config configs/il/bearing_cpu.yaml --model.model.bearing_checkpoint "$BEARING")
     recipe=(--config configs/il/finetune_cpu.yaml --config configs/il/finetune_bearing_cpu.yaml
             --model.model.encoder_checkpoint "$STAGE1" --model.model.bearing_checkpoint "$BEARING") ;;
@@ -81,8 +83,7 @@ case ${NEAR_GOAL:-0}:${RECIPE:-paper} in
              --model.near_goal.stage1_checkpoint "$STAGE1" --trainer.max_steps 2400 \
              --trainer.max_time 00:00:45:00 --seed_everything 0 \
              --trainer.logger.init_args.save_dir "$OUT" --trainer.logger.init_args.version 0
-    DETECTOR=$($PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" \
-               "$detector_run/summary.json")
+    DETECTOR=$(best_checkpoint "$detector_run")
     near=(--config configs/il/near_goal_input_cpu.yaml
           --model.model.near_goal_checkpoint "$DETECTOR")
     il_extra+=("${near[@]}") recipe+=("${near[@]}") ;;
