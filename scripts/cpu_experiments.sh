@@ -45,7 +45,8 @@ for variant in $VARIANTS; do  # before anything runs
     || { echo "VARIANTS: no configs/ppo/variants/$variant.yaml" >&2; exit 2; }
 done
 best_checkpoint() {  # a finished stage's best checkpoint, from RUN_DIR/summary.json
-  $PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" "$1/summary.json"
+  $PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" \
+      "$1/summary.json"
 }
 il_extra=()
 case ${RECIPE:-paper} in
