@@ -332,3 +332,31 @@ def test_consecutive_episodes_of_a_house_have_their_own_starts():
     assert len(starts(goals_per_start=10)) == 1
     with pytest.raises(ValueError, match="goals_per_start"):
         ImageNavConfig(**SMALL, goals_per_start=0)
+
+
+def test_fewer_episodes_per_house_than_bins_is_named_and_draws_the_first_bins_only():
+    """Bins fill in order per house: one episode per house over easy + medium is always easy,
+    which a houses-count experiment would not notice (the 21st session's 1,200-house clone)."""
+    import warnings
+    from dataclasses import replace
+
+    with pytest.warns(UserWarning, match=r"episodes_per_scene 1 < 2 difficulties.*\['easy'\]"):
+        config = ImageNavConfig(scenes=("house_000003", "house_000008"), episodes_per_scene=1,
+                                difficulties=("easy", "medium"), shuffle_scenes=False,
+                                render_observations=False)
+    env = ImageNavEnv(config)
+    env.reset(seed=0)
+    served = [env.episode.difficulty]
+    for _ in range(3):
+        env.reset()
+        served.append(env.episode.difficulty)
+    assert served == ["easy"] * 4
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # two per house cover both bins: no warning
+        env = ImageNavEnv(replace(config, episodes_per_scene=2))
+    env.reset(seed=0)
+    served = [env.episode.difficulty]
+    for _ in range(3):
+        env.reset()
+        served.append(env.episode.difficulty)
+    assert sorted(served) == ["easy", "easy", "medium", "medium"]

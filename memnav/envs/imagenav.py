@@ -11,6 +11,7 @@ and rebuilt only on a switch.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -40,7 +41,9 @@ class ImageNavConfig:
     episodes_per_scene: int = 100
     """Consecutive episodes served from one scene before switching."""
     difficulties: tuple[str, ...] = ("easy", "medium", "hard")
-    """Bins sampled (round robin) when generating episodes on the fly."""
+    """Bins sampled (round robin) when generating episodes on the fly: each house's
+    ``episodes_per_scene`` are split over them in order, the first bins taking the
+    remainder (5 over easy, medium: 3 easy and 2 medium in every house)."""
     goals_per_start: int = 1
     """Episodes generated on the fly that share one start (``generate_episodes``). More
     saves fast-marching solves (~13 ms each) but correlates episodes: at 10, the 8
@@ -96,6 +99,12 @@ class ImageNavConfig:
             raise ValueError("ImageNavConfig: episodes_per_scene, max_steps and goals_per_start "
                              f"must be >= 1, got {self.episodes_per_scene}, {self.max_steps}, "
                              f"{self.goals_per_start}")
+        n, bins = self.episodes_per_scene, tuple(self.difficulties)
+        if not self.episodes_file and n < len(bins):
+            # the bins fill in order per house: the last ones would never be drawn
+            warnings.warn(f"ImageNavConfig.episodes_per_scene {n} < {len(bins)} difficulties "
+                          f"{list(bins)}: every house's episodes are {list(bins[:n])} only; "
+                          f"give each house at least one episode per bin", stacklevel=3)
 
 
 def spl(success: bool, shortest: float, path_length: float) -> float:
