@@ -344,19 +344,18 @@ def test_fewer_episodes_per_house_than_bins_is_named_and_draws_the_first_bins_on
         config = ImageNavConfig(scenes=("house_000003", "house_000008"), episodes_per_scene=1,
                                 difficulties=("easy", "medium"), shuffle_scenes=False,
                                 render_observations=False)
-    env = ImageNavEnv(config)
-    env.reset(seed=0)
-    served = [env.episode.difficulty]
-    for _ in range(3):
-        env.reset()
-        served.append(env.episode.difficulty)
-    assert served == ["easy"] * 4
+
+    def served(env: ImageNavEnv, n: int = 4) -> list[str]:
+        """The difficulties of the first n episodes the env serves."""
+        env.reset(seed=0)
+        out = [env.episode.difficulty]
+        for _ in range(n - 1):
+            env.reset()
+            out.append(env.episode.difficulty)
+        return out
+
+    assert served(ImageNavEnv(config)) == ["easy"] * 4
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # two per house cover both bins: no warning
         env = ImageNavEnv(replace(config, episodes_per_scene=2))
-    env.reset(seed=0)
-    served = [env.episode.difficulty]
-    for _ in range(3):
-        env.reset()
-        served.append(env.episode.difficulty)
-    assert sorted(served) == ["easy", "easy", "medium", "medium"]
+    assert sorted(served(env)) == ["easy", "easy", "medium", "medium"]
