@@ -101,6 +101,36 @@ def test_dataset_is_a_ring_of_whole_episodes(tmp_path):
         ExpertDataset(tmp_path / "d", PANO, max_frames=40)
 
 
+def test_later_runs_dagger_rounds_never_overwrite_the_shared_expert_round(tmp_path):
+    """Round 0 is every run's; a DAgger round is one run's. Runs that reuse a dataset
+    append their rounds to one ring: once it is full they must evict each other's rounds,
+    not the expert's episodes (the 22nd session found a sixth run's clone on 28k of the
+    round's 30k frames)."""
+    ds = ExpertDataset(tmp_path / "d", PANO, max_frames=40, max_episodes=8)
+    for k in range(3):
+        _episode(ds, 6, k)  # round 0: frames 0..18, goal slots 0..2
+    for k in range(3, 20):  # DAgger rounds of many runs: 17 x 5 frames through a ring of 22
+        _episode(ds, 5, k, round=1 + k % 2, learner=f"run{k // 2}", stream=0, seq=0)
+    expert = ds.episodes({0: ""})
+    assert [r.episode_id for r in expert] == ["e0", "e1", "e2"]
+    assert all((ds.frames[r.start:r.stop] == k).all() and (ds.goal(r) == k).all()
+               for k, r in enumerate(expert))
+    newest = [r.episode_id for r in ds.episodes() if r.round]
+    assert newest == [f"e{k}" for k in range(16, 20)]  # 4 x 5 fit beside round 0's 18
+    assert ds.num_frames <= 40 and len(ds) <= 8
+    assert len({r.goal_slot for r in ds.episodes()}) == len(ds)
+    assert ds.lost(0, "") == 0
+    reopened = ExpertDataset(tmp_path / "d", PANO, max_frames=40, max_episodes=8)
+    assert [r.episode_id for r in reopened.episodes()] == [r.episode_id for r in ds.episodes()]
+    # where round 0 alone overflows the ring, it is a plain ring again, and says what it lost
+    for k in range(20, 27):
+        _episode(reopened, 6, k, seq=k)
+    assert reopened.lost(0, "") > 0 and reopened.num_frames <= 40
+    with pytest.warns(UserWarning, match=r"d: \d+ of round 0's committed episodes were dropped"):
+        collect_round(reopened, corridor_config(), 1, 0, 1.0, num_workers=1,
+                      asynchronous=False)
+
+
 def test_dataset_ignores_a_torn_line_and_uncommitted_frames(tmp_path):
     ds = ExpertDataset(tmp_path / "d", PANO, max_frames=50)
     for k in range(2):

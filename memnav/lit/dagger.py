@@ -19,6 +19,7 @@ episodes in flight only.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -99,6 +100,11 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
         raise ValueError(f"round {round_}: beta={beta} < 1 needs a learner (agent)")
     quota = quotas(episodes, num_workers)
     done_before = dataset.committed(round_, learner)
+    if lost := dataset.lost(round_, learner):
+        warnings.warn(f"{dataset.path}: {lost} of round {round_}'s committed episodes were "
+                      f"dropped by the bound (max_frames={dataset.max_frames}) and are not "
+                      "collected again; delete the directory (or use another data_root) for "
+                      "the whole round", stacklevel=2)
     todo = [max(0, q - done_before.get(w, 0)) for w, q in enumerate(quota)]
     stats = {"episodes": 0, "frames": 0, "successes": 0, "expert_steps": 0}
     t0 = time.perf_counter()

@@ -22,18 +22,23 @@ flight; on reopening, frames past the last committed episode are free space agai
 torn last line is ignored.
 
 **Bound.** At most ``max_frames`` frames (``max_frames * V * H * W * 3`` bytes, e.g. 49 KiB
-per frame at 4 x 64^2) and ``max_episodes`` goals. The frames are a ring over whole episodes:
-when the next episode does not fit at the end it is written from frame 0, and the oldest
-episodes it overwrites (or whose goal slot it reuses) are dropped — first collected, first
-dropped, so later DAgger rounds outlive round 0's demonstrations.
+per frame at 4 x 64^2) and ``max_episodes`` goals. The frames are a ring over whole episodes
+in which **round 0 is kept**: the expert's own episodes are the same for every run with these
+settings, while a DAgger round belongs to the one run whose learner collected it, so later
+runs' rounds must not eat the demonstrations they all share. An episode is written at the
+cursor, or, where it does not fit before the end, in the first gap between round-0 episodes
+(from the cursor, then from frame 0) that holds it; the DAgger episodes it overwrites, or
+whose goal slot it takes (the lowest free slot, else the oldest DAgger episode's), are
+dropped — first written, first dropped. Only where round 0 alone fills the ring do round-0
+episodes go too, oldest first, as in a plain ring.
 """
 
 from __future__ import annotations
 
+import bisect
 import hashlib
 import json
 import os
-from collections import deque
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Iterable
@@ -151,7 +156,10 @@ class ExpertDataset:
         self.taken = self._map("taken.i1", np.int8, (self.max_frames,))
         self.poses = self._map("poses.f8", np.float64, (self.max_frames, 3))
         self.goals = self._map("goals.u8", np.uint8, (self.max_episodes, *self.pano))
-        self.live: deque[EpisodeRecord] = deque()
+        self.live: dict[int, EpisodeRecord] = {}
+        """Live episodes by commit number (commit order)."""
+        self._starts: list[tuple[int, int]] = []  # (start, n) of the live, sorted: no overlaps
+        self._slots: dict[int, int] = {}  # goal slot -> n
         self._next_n = 0
         self._cursor = 0
         self._index = self.path / "index.jsonl"
@@ -192,17 +200,58 @@ class ExpertDataset:
                 raise ValueError(f"{self._index}: line {k + 1} is corrupt ({e})") from None
 
     def _admit(self, rec: EpisodeRecord) -> None:
-        """Makes ``rec`` live, dropping the oldest episodes it overwrites."""
-        while self.live and (self.live[0].n <= rec.n - self.max_episodes
-                             or self._overlaps(self.live[0], rec)):
-            self.live.popleft()
-        self.live.append(rec)
+        """Makes ``rec`` live, dropping the episodes whose frames or goal slot it reuses."""
+        k = bisect.bisect_left(self._starts, (rec.start, -1))
+        if k and self.live[self._starts[k - 1][1]].stop > rec.start:
+            k -= 1  # the one before starts earlier but reaches into rec
+        drop = []
+        while k < len(self._starts) and self._starts[k][0] < rec.stop:
+            drop.append(self._starts.pop(k)[1])
+        if rec.goal_slot in self._slots:
+            drop.append(self._slots[rec.goal_slot])
+        for n in set(drop):
+            old = self.live.pop(n)
+            self._slots.pop(old.goal_slot, None)
+            if (old.start, n) in self._starts:  # dropped for its goal slot only
+                self._starts.remove((old.start, n))
+        self.live[rec.n] = rec
+        bisect.insort(self._starts, (rec.start, rec.n))
+        self._slots[rec.goal_slot] = rec.n
         self._next_n = rec.n + 1
         self._cursor = rec.stop
 
-    @staticmethod
-    def _overlaps(a: EpisodeRecord, b: EpisodeRecord) -> bool:
-        return a.start < b.stop and b.start < a.stop
+    def _place(self, n_frames: int) -> int:
+        """Where the next episode of ``n_frames`` goes (see the module's "Bound")."""
+        if self._cursor + n_frames <= self.max_frames and not self._hits_round0(
+                self._cursor, n_frames):
+            return self._cursor
+        kept = [(r.start, r.stop) for _, n in self._starts
+                if (r := self.live[n]).round == 0]
+        for pos in (self._cursor, 0):
+            for start, stop in kept:
+                if stop <= pos:
+                    continue
+                if start - pos >= n_frames:
+                    return pos
+                pos = max(pos, stop)
+            if pos + n_frames <= self.max_frames:
+                return pos
+        return self._cursor if self._cursor + n_frames <= self.max_frames else 0
+
+    def _hits_round0(self, start: int, n_frames: int) -> bool:
+        stop = start + n_frames
+        lo = max(0, bisect.bisect_left(self._starts, (start, -1)) - 1)
+        hi = bisect.bisect_left(self._starts, (stop, -1))
+        return any((r := self.live[n]).round == 0 and r.start < stop and start < r.stop
+                   for _, n in self._starts[lo:hi])
+
+    def _goal_slot(self) -> int:
+        """The lowest free goal slot, else the oldest DAgger episode's, else the oldest's."""
+        if len(self._slots) < self.max_episodes:
+            return next(s for s in range(self.max_episodes) if s not in self._slots)
+        oldest = next((r for r in self.live.values() if r.round != 0),
+                      next(iter(self.live.values())))
+        return oldest.goal_slot
 
     def append(self, frames: np.ndarray, labels: np.ndarray, taken: np.ndarray,
                poses: np.ndarray, goal_pano: np.ndarray, **meta: Any) -> EpisodeRecord:
@@ -217,9 +266,9 @@ class ExpertDataset:
         if frames.shape[1:] != self.pano or goal_pano.shape != self.pano:
             raise ValueError(f"{self.path}: panoramas of shape {frames.shape[1:]} / "
                              f"{goal_pano.shape}, this dataset stores {self.pano}")
-        start = self._cursor if self._cursor + n_frames <= self.max_frames else 0
+        start = self._place(n_frames)
         n = self._next_n
-        rec = EpisodeRecord(n=n, start=start, length=n_frames, goal_slot=n % self.max_episodes,
+        rec = EpisodeRecord(n=n, start=start, length=n_frames, goal_slot=self._goal_slot(),
                             **{k: meta[k] for k in ("scene_id", "episode_id", "difficulty",
                                                     "round", "learner", "stream", "seq")},
                             goal=[float(x) for x in meta["goal"]],
@@ -248,24 +297,31 @@ class ExpertDataset:
 
     @property
     def num_frames(self) -> int:
-        return sum(r.length for r in self.live)
+        return sum(r.length for r in self.live.values())
 
     def episodes(self, rounds: dict[int, str] | None = None) -> list[EpisodeRecord]:
         """Live episodes in commit order; with ``rounds`` ({round: learner}), only those of
         these rounds collected by these learners (another run's DAgger rounds are not
         this run's data)."""
         if rounds is None:
-            return list(self.live)
-        return [r for r in self.live if rounds.get(r.round) == r.learner]
+            return list(self.live.values())
+        return [r for r in self.live.values() if rounds.get(r.round) == r.learner]
 
     def committed(self, round_: int, learner: str) -> dict[int, int]:
         """{stream: episodes committed} of one round by one learner (where a resumed
         collection goes on)."""
         out: dict[int, int] = {}
-        for r in self.live:
+        for r in self.live.values():
             if r.round == round_ and r.learner == learner:
                 out[r.stream] = max(out.get(r.stream, 0), r.seq + 1)
         return out
+
+    def lost(self, round_: int, learner: str) -> int:
+        """Episodes of one round by one learner that were committed and are gone (the
+        bound dropped them; ``committed`` counts past them, so a resumed round does not
+        collect them again)."""
+        live = [r for r in self.live.values() if r.round == round_ and r.learner == learner]
+        return sum(self.committed(round_, learner).values()) - len(live)
 
     def goal(self, rec: EpisodeRecord) -> np.ndarray:
         return self.goals[rec.goal_slot]
