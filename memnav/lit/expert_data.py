@@ -221,10 +221,8 @@ class ExpertDataset:
         self._cursor = rec.stop
 
     def _place(self, n_frames: int) -> int:
-        """Where the next episode of ``n_frames`` goes (see the module's "Bound")."""
-        if self._cursor + n_frames <= self.max_frames and not self._hits_round0(
-                self._cursor, n_frames):
-            return self._cursor
+        """Where the next episode of ``n_frames`` goes (see the module's "Bound"): the
+        first pass returns the cursor itself wherever that fits beside round 0."""
         kept = [(r.start, r.stop) for _, n in self._starts
                 if (r := self.live[n]).round == 0]
         for pos in (self._cursor, 0):
@@ -237,13 +235,6 @@ class ExpertDataset:
             if pos + n_frames <= self.max_frames:
                 return pos
         return self._cursor if self._cursor + n_frames <= self.max_frames else 0
-
-    def _hits_round0(self, start: int, n_frames: int) -> bool:
-        stop = start + n_frames
-        lo = max(0, bisect.bisect_left(self._starts, (start, -1)) - 1)
-        hi = bisect.bisect_left(self._starts, (stop, -1))
-        return any((r := self.live[n]).round == 0 and r.start < stop and start < r.stop
-                   for _, n in self._starts[lo:hi])
 
     def _goal_slot(self) -> int:
         """The lowest free goal slot, else the oldest DAgger episode's, else the oldest's."""
