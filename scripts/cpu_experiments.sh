@@ -35,6 +35,9 @@
 # pools the shards, which are exactly one process's episodes. VARIANTS picks and orders the
 # variants (default: "rl_baseline data_aug ep_memory lt_memory"). BASELINES=0 skips the baselines
 # and blind walkers (a further seed: they do not depend on SEED); the table then has the variants.
+# Every run directory the script writes (OUT/seedSEED/{bearing,il_VARIANT,ppo_VARIANT}_cpu) must
+# not exist yet: it reads each stage back from version_0, so it stops, naming the directory,
+# rather than read an earlier run's results (the near-goal stage alone is reused, as above).
 set -euo pipefail
 STAGE1=${1:?usage: [RECIPE=paper|cpu|il|bearing] scripts/cpu_experiments.sh STAGE1_CKPT [MINUTES] [SEED] [OUT]}
 MINUTES=${2:-8} SEED=${3:-0} OUT=${4:-runs/exp_cpu}
@@ -43,6 +46,18 @@ VARIANTS=${VARIANTS:-rl_baseline data_aug ep_memory lt_memory}
 for variant in $VARIANTS; do  # before anything runs
   [ -f "configs/ppo/variants/$variant.yaml" ] \
     || { echo "VARIANTS: no configs/ppo/variants/$variant.yaml" >&2; exit 2; }
+done
+runs=()  # the run directories this script writes and then reads back as version_0
+[ "${RECIPE:-paper}" = bearing ] && runs+=(bearing_cpu)
+for variant in $VARIANTS; do
+  case ${RECIPE:-paper} in il|bearing) runs+=("il_${variant}_cpu") ;; esac
+  runs+=("ppo_${variant}_cpu")
+done
+# (Lightning would write a rerun to version_1 and the script would read the stale version_0)
+for run in ${runs[@]+"${runs[@]}"}; do
+  [ ! -e "$OUT/seed$SEED/$run" ] || { echo "$OUT/seed$SEED/$run: exists from an earlier run;" \
+    "move it away or pick another OUT or SEED (this script reads each stage's version_0)" >&2
+    exit 2; }
 done
 best_checkpoint() {  # a finished stage's best checkpoint, from RUN_DIR/summary.json
   $PY -c "import json, sys; print(json.load(open(sys.argv[1]))['best_checkpoint'])" \
@@ -54,7 +69,8 @@ case ${RECIPE:-paper} in
   il) recipe=(--config configs/il/finetune_cpu.yaml --model.model.encoder_checkpoint "$STAGE1") ;;
   bearing)
     $PY -m memnav.lit fit --config configs/bearing/cpu.yaml --model.bearing.stage1_checkpoint "$STAGE1" \
-        --seed_everything "$SEED" --trainer.logger.init_args.save_dir "$OUT/seed$SEED"
+        --seed_everything "$SEED" --trainer.logger.init_args.save_dir "$OUT/seed$SEED" \
+        --trainer.logger.init_args.version 0
     BEARING=$(best_checkpoint "$OUT/seed$SEED/bearing_cpu/version_0")
     il_extra=(--config configs/il/bearing_cpu.yaml --model.model.bearing_checkpoint "$BEARING")
     recipe=(--config configs/il/finetune_cpu.yaml --config configs/il/finetune_bearing_cpu.yaml
@@ -125,10 +141,10 @@ for variant in $VARIANTS; do
         --model.model.augment "$augment" --model.model.reachability_checkpoint "$STAGE1" \
         --model.model.encoder_checkpoint "$STAGE1" --seed_everything "$SEED" \
         --trainer.logger.init_args.save_dir "$OUT/seed$SEED" \
-        --trainer.logger.init_args.name "il_${variant}_cpu"
+        --trainer.logger.init_args.name "il_${variant}_cpu" --trainer.logger.init_args.version 0
     common+=(--model.init_checkpoint "$OUT/seed$SEED/il_${variant}_cpu/version_0/checkpoints/last.ckpt")
   fi
-  $PY -m memnav.lit fit "${common[@]}" --trainer.max_steps -1 \
+  $PY -m memnav.lit fit "${common[@]}" --trainer.max_steps -1 --trainer.logger.init_args.version 0 \
       --trainer.max_time "$(printf 00:%02d:%02d:00 $((MINUTES / 60)) $((MINUTES % 60)))" \
       ${PPO_ENV_STEPS:+--model.ppo.max_env_steps "$PPO_ENV_STEPS"}
   ckpt="$OUT/seed$SEED/ppo_${variant}_cpu/version_0/checkpoints/last.ckpt"

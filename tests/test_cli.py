@@ -343,6 +343,39 @@ def test_cpu_experiment_script_runs_the_variants_asked_for(tmp_path):
     assert not log.exists()
 
 
+def test_cpu_experiment_script_refuses_to_read_an_earlier_runs_results(tmp_path):
+    """Every stage is written to an explicit version_0, the one read back; a run directory
+    left by an earlier run of the same OUT and SEED stops the script before any stage runs,
+    naming it, while another SEED in the same OUT still runs."""
+    import os
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    fake, log = _recording_python(tmp_path)
+    out = tmp_path / "out"
+
+    def run(seed: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["bash", "scripts/cpu_experiments.sh", "S1.ckpt", "14", seed,
+                               str(out)], capture_output=True, text=True, timeout=60, cwd=root,
+                              env=dict(os.environ, PYTHON=str(fake), RECIPE="bearing",
+                                       VARIANTS="ep_memory", BASELINES="0"))
+
+    assert run("0").returncode == 0
+    fits = [c for c in map(json.loads, log.read_text().splitlines()) if c[2:3] == ["fit"]]
+    assert len(fits) == 3  # the bearing stage, the clone, the fine-tuning
+    assert all(c[c.index("--trainer.logger.init_args.version") + 1] == "0" for c in fits)
+    log.unlink()
+    for stale in ("bearing_cpu", "il_ep_memory_cpu", "ppo_ep_memory_cpu"):
+        (out / "seed0" / stale / "version_0").mkdir(parents=True)
+        proc = run("0")
+        assert proc.returncode == 2 and str(out / "seed0" / stale) in proc.stderr, proc.stderr
+        assert not log.exists()
+        (out / "seed0" / stale / "version_0").rmdir()
+        (out / "seed0" / stale).rmdir()
+    (out / "seed0" / "ppo_ep_memory_cpu").mkdir()
+    assert run("1").returncode == 0 and log.exists()
+
+
 def test_cpu_experiment_script_skips_the_baselines_for_a_further_seed(tmp_path):
     """BASELINES=0 (a further seed) runs no baseline and no blind walker, and still tables the
     variants' test shards; by default both run."""
