@@ -4,6 +4,7 @@ folder of outputs."""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
@@ -13,13 +14,43 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 
+_FULL = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG}
+"""The errors of a write that no retry fixes: a full disk or quota, a read-only or too-small
+file system."""
+
+
+class OutputWriteError(OSError):
+    """An output that could not be written (a full disk, a read-only folder); the message
+    names the path and says that what was there is unchanged."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def check_output_file(path: str | Path, flag: str = "--out") -> Path:
+    """``path`` as a file to write later: a ``ValueError`` now, before any work, if it is an
+    existing directory or lies under an existing file."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{flag} {path}: is a directory; give a file name")
+    for parent in path.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ValueError(f"{flag} {path}: {parent} is a file, not a folder")
+            break
+    return path
+
+
 def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         tmp.write_bytes(data)
         os.replace(tmp, path)
+    except OSError as e:
+        kept = "the previous file is intact" if path.exists() else "nothing was written"
+        raise OutputWriteError(f"{path}: cannot write it ({e.strerror or e}); {kept}") from None
     finally:
         tmp.unlink(missing_ok=True)
     return path
@@ -78,11 +109,19 @@ def staged_directory(out: str | Path, replaces: Iterable[str] = ()) -> Iterator[
     tmp.chmod(0o777 & ~_umask())  # mkdtemp's 0o700 would otherwise become out's mode
     ok = False
     try:
-        yield tmp
-        if out.is_dir():
-            _merge(tmp, out, frozenset(replaces))
-        else:
-            os.replace(tmp, out)
+        try:
+            yield tmp
+            if out.is_dir():
+                _merge(tmp, out, frozenset(replaces))
+            else:
+                os.replace(tmp, out)
+        except OutputWriteError:
+            raise
+        except OSError as e:  # a write that failed: named by the user's path, not the tmp's
+            if e.errno not in _FULL:
+                raise
+            raise OutputWriteError(f"{out}: cannot write its outputs ({e.strerror}); "
+                                   f"{out} is as it was") from None
         ok = True
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -30,6 +30,7 @@ from torch import nn
 from memnav.lit.bearing_data import (BearingScore, batch, frames_of, open_dataset, rolled,
                                      scoring_order, subset)
 from memnav.lit.expert_data import ExpertDataset
+from memnav.models.checkpoints import safe_load
 from memnav.models.bearing import BearingNet, save_bearing_net
 from memnav.models.reachability import load_reachability_net
 
@@ -109,7 +110,7 @@ def main() -> None:
     net = BearingNet(g.backbone_name, g.norm, views=4, frozen=args.frozen)
     net.encoder.load_state_dict(g.state_dict())
     if args.init:  # go on training a saved net
-        net.load_state_dict(torch.load(args.init, weights_only=False)["state_dict"])
+        net.load_state_dict(safe_load(args.init)["state_dict"])
     opt = torch.optim.Adam([q for q in net.parameters() if q.requires_grad], lr=args.lr)
     t0 = time.perf_counter()
     get_t, predict = source(net, train, ft)

@@ -110,7 +110,7 @@ def main() -> None:
     p.add_argument("--beta", type=float, default=0.7, help="share of oracle actions")
     p.add_argument("--json", help="write the results here")
     a = p.parse_args()
-    g = ReachabilityModule.load_from_checkpoint(a.stage1, map_location="cpu").net.g
+    g = ReachabilityModule.load_from_checkpoint(a.stage1, map_location="cpu", weights_only=True).net.g
     encoder = PanoramaEncoder(g.backbone_name, g.norm, aggregation="none", views=g.views)
     encoder.load_state_dict(g.state_dict())
     encoder.eval()

@@ -399,3 +399,85 @@ def test_near_goal_houses_that_are_held_out_are_refused(capsys):
     line = refused(lit_main(), ["fit", "--config", NEAR_GOAL_CPU,
                                 "--model.near_goal.train_scenes", "split:test:3"], capsys)
     assert "near_goal.train_scenes: holds val/test-split houses" in line
+
+
+# ----------------------------------------------------------------------------- small items
+
+
+def test_an_empty_or_broken_config_file_is_named(tmp_path, capsys):
+    empty, broken, listing = tmp_path / "empty.yaml", tmp_path / "broken.yaml", tmp_path / "l.yaml"
+    empty.write_text("# nothing but a comment\n")
+    broken.write_text("trainer:\n  max_steps: [1\nmodel: {}\n")
+    listing.write_text("- trainer\n")
+    line = refused(lit_main(), ["fit", "--config", PPO_CPU, "--config", str(empty)], capsys)
+    assert line == f"error: --config {empty}: empty (no options in it)"
+    line = refused(lit_main(), ["fit", f"--config={broken}"], capsys)
+    assert line.startswith(f"error: --config {broken}: not valid YAML at line 3")
+    assert "unicode string" not in line
+    line = refused(lit_main(), ["fit", "--config", str(listing)], capsys)
+    assert line.endswith("at the top, got a list")
+
+
+def test_an_output_file_naming_a_directory_fails_before_the_work(tmp_path, capsys, monkeypatch):
+    from memnav.envs import gl
+    from memnav.envs.episodes import main as episodes_main
+    from memnav.eval.__main__ import main as eval_main
+
+    def no_work(*a, **k):
+        raise AssertionError("the work started")
+
+    monkeypatch.setattr(gl, "select_backend", no_work)
+    line = refused(eval_main, ["blind", "--out", str(tmp_path)], capsys)
+    assert line == f"error: --out {tmp_path}: is a directory; give a file name"
+    line = refused(eval_main, ["stop-rule", "--episodes", "x.json", "--bearing-checkpoint",
+                               "n.pt", "--threshold", "1", "--json", str(tmp_path)], capsys)
+    assert line == f"error: --json {tmp_path}: is a directory; give a file name"
+    (tmp_path / "file").write_text("")
+    line = refused(eval_main, ["pool", "--episodes", "a.json", "--out",
+                               str(tmp_path / "file" / "x.json")], capsys)
+    assert line.endswith(f"{tmp_path / 'file'} is a file, not a folder")
+    monkeypatch.setattr("memnav.envs.episodes.SceneSplits", no_work)
+    line = refused(episodes_main, ["--split", "val", "--out", str(tmp_path)], capsys)
+    assert line == f"error: --out {tmp_path}: is a directory; give a file name"
+
+
+def test_a_full_disk_names_the_output(tmp_path, monkeypatch):
+    import errno
+
+    from memnav.atomic import OutputWriteError, write_json_atomic
+
+    target = write_json_atomic(tmp_path / "result.json", {"old": 1})
+
+    def full(self, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_bytes", full)
+    with pytest.raises(OutputWriteError) as e:
+        write_json_atomic(target, {"new": 2})
+    assert str(e.value) == (f"{target}: cannot write it (No space left on device); the "
+                            "previous file is intact")
+    monkeypatch.undo()
+    assert json.loads(target.read_text()) == {"old": 1}
+    out = tmp_path / "pictures"
+    with pytest.raises(OutputWriteError) as e:
+        with staged_directory(out) as tmp:
+            raise OSError(errno.ENOSPC, "No space left on device", str(tmp / "a.png"))
+    assert str(e.value) == f"{out}: cannot write its outputs (No space left on device); {out} " \
+                           "is as it was"
+    assert not out.exists() and leftovers(tmp_path) == []
+    with pytest.raises(FileNotFoundError):  # not a write: reported as it is
+        with staged_directory(out):
+            open(tmp_path / "missing-input.json")
+
+
+def test_more_envs_than_training_scenes_is_said(capsys):
+    from memnav.lit.ppo import PPOModule
+
+    m = PPOModule(model=dict(backbone="small", size=32, hidden=32),
+                  ppo=dict(num_envs=4, rollout_steps=2, num_minibatches=2),
+                  task=dict(train_scenes=2, episodes_per_scene=2, difficulties=("easy",)),
+                  workers=dict(vector_context="sync"))
+    m._start_envs()
+    m.teardown("fit")
+    err = capsys.readouterr().err
+    assert "warning: ppo.num_envs 4 x 1 rank(s) > 2 training scenes" in err

@@ -383,18 +383,19 @@ def test_composed_variant_configs_differ_from_their_base_only_in_the_fragment():
 
 
 def test_atomic_checkpoint_survives_a_failed_write(tmp_path, monkeypatch):
-    from memnav.lit.checkpoint_io import AtomicCheckpointIO
+    from memnav.lit.checkpoint_io import AtomicCheckpointIO, CheckpointWriteError
 
     io = AtomicCheckpointIO()
     path = tmp_path / "last.ckpt"
     io.save_checkpoint({"step": 1}, path)
 
     def broken_save(obj, f, *a, **k):
-        open(f, "wb").write(b"half a checkpoint")
-        raise OSError("disk full")
+        f.write(b"half a checkpoint")
+        raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(torch, "save", broken_save)
-    with pytest.raises(OSError):
+    said = f"{path}: .*No space left on device.*previous last.ckpt is intact"
+    with pytest.raises(CheckpointWriteError, match=said):
         io.save_checkpoint({"step": 2}, path)
     monkeypatch.undo()
     assert io.load_checkpoint(path)["step"] == 1
@@ -456,7 +457,7 @@ def test_model_flags_read_the_command_line_as_nested_init_args():
 def test_cli_trainer_writes_checkpoints_atomically(tmp_path):
     from pathlib import Path
 
-    from memnav.lit.checkpoint_io import AtomicCheckpointIO
+    from memnav.lit.checkpoint_io import AtomicCheckpointIO, CheckpointWriteError
     from memnav.lit.cli import MemnavCLI
 
     root = Path(__file__).parents[1]
@@ -645,14 +646,15 @@ def test_learning_curve_config_trains_with_a_stage1_encoder(stage1_ckpt, tmp_pat
     assert abs(sum(freq) - 1) < 1e-5
 
 
-def test_sigterm_stops_after_the_update_with_a_last_checkpoint(tmp_path):
+def test_sigterm_stops_at_the_next_step_with_the_last_update_checkpointed(tmp_path):
     import os
     import signal
 
     from lightning.pytorch.callbacks import ModelCheckpoint
-    from lightning.pytorch.utilities.exceptions import SIGTERMException
 
-    class Terminate(L.Callback):  # as `kill` or a scheduler would, during the second update
+    from memnav.interrupt import Interrupted
+
+    class Terminate(L.Callback):  # as `kill` or a scheduler would, as the second update starts
         def on_train_batch_start(self, trainer, *args):
             if trainer.global_step == 2:
                 os.kill(os.getpid(), signal.SIGTERM)
@@ -663,11 +665,14 @@ def test_sigterm_stops_after_the_update_with_a_last_checkpoint(tmp_path):
                         enable_model_summary=False, callbacks=[
                             Terminate(), ModelCheckpoint(dirpath=tmp_path, save_last=True,
                                                          every_n_train_steps=1000)])
-    with pytest.raises(SIGTERMException):
+    with pytest.raises(Interrupted) as stopped:
         trainer.fit(m)
-    assert m.env_steps == 2 * 6 * 2  # the update running at SIGTERM finished; no more
+    assert stopped.value.signum == signal.SIGTERM
+    assert stopped.value.memnav_interrupted.checkpoint == str(tmp_path / "last.ckpt")
+    # the second update's rollout was cut at its first env step: only the first counts
+    assert m.env_steps == 6 * 2 and m._envs is None  # and the env workers are closed
     state = torch.load(tmp_path / "last.ckpt", weights_only=True)
-    assert state["memnav"]["env_steps"] == m.env_steps and state["global_step"] == 4
+    assert state["memnav"]["env_steps"] == m.env_steps and state["global_step"] == 2
     resumed = PPOModule(**tiny(model=dict(augment=False)))
     resumed.on_load_checkpoint(state)
     assert resumed.env_steps == m.env_steps

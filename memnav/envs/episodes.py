@@ -33,6 +33,10 @@ Habitat is y-up with agents looking down -z. Positions map as ``(x_h, y_h, z_h) 
 rotation by ``theta`` about +y_h stored as quaternion ``[x, y, z, w] = [0, sin(theta/2), 0,
 cos(theta/2)]``; its forward vector ``(-sin theta, 0, -cos theta)`` is ``(cos yaw, sin yaw)``
 in MuJoCo, hence ``yaw = theta + pi/2``.
+
+Checks at load: ``episode_id``s are unique in a file, and rotations are unit quaternions
+about the up axis (``ROTATION_TOLERANCE``). Whether starts and goals lie on a scene's
+navigable island needs its grid: ``check_navigable`` (the env runs it once per scene build).
 """
 
 from __future__ import annotations
@@ -49,7 +53,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from memnav.atomic import write_bytes_atomic
+from memnav.atomic import check_output_file, write_bytes_atomic
 from memnav.cli_errors import one_line_errors
 from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.navgrid import NavGrid, steepest_neighbour
@@ -62,6 +66,10 @@ log = logging.getLogger("memnav.episodes")
 DIFFICULTIES: dict[str, tuple[float, float]] = {
     "easy": (1.5, 3.0), "medium": (3.0, 5.0), "hard": (5.0, 10.0), "extra": (10.0, 15.0)}
 FORMATS = ("imagenav", "habitat")
+ROTATION_TOLERANCE = 1e-2
+"""How far a rotation's norm may be from 1. Habitat writes unit quaternions (float
+precision); 1e-2 still takes a hand-written one rounded to two decimals ([0, 0.71, 0,
+0.71] is 4e-3 off) and refuses a zero or unnormalised one, which is not a rotation."""
 
 
 @dataclass
@@ -106,7 +114,12 @@ def yaw_to_habitat_rotation(yaw: float) -> list[float]:
 
 
 def habitat_rotation_to_yaw(q: list[float]) -> float:
+    """The yaw of a unit quaternion ``[x, y, z, w]`` about Habitat's up axis; ``ValueError``
+    for any other (a zero quaternion, a norm off 1 by over ``ROTATION_TOLERANCE``, NaN)."""
     qx, qy, qz, qw = (float(v) for v in q)
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if not abs(norm - 1.0) <= ROTATION_TOLERANCE:  # NaN fails too
+        raise ValueError(f"rotation {q!r} is not a unit quaternion (norm {norm:.4g})")
     if abs(qx) > 1e-3 or abs(qz) > 1e-3:
         raise ValueError(f"rotation {q!r} is not about the up axis")
     theta = 2 * math.atan2(qy, qw)
@@ -342,16 +355,16 @@ def episode_from_dict(d: Any, where: str) -> Episode:
         if not isinstance(ours, dict):
             raise ValueError(f"memnav: expected an object, got {ours!r}")
         sx, sy, sh = from_habitat_position(_vec(d["start_position"], 3, "start_position"))
-        yaw = habitat_rotation_to_yaw(_vec(d["start_rotation"], 4, "start_rotation"))
+        yaw = _yaw(d["start_rotation"], "start_rotation")
         goals = d["goals"]
         if not isinstance(goals, list) or not goals or not isinstance(goals[0], dict):
             raise ValueError("goals: expected a non-empty list of objects")
         g = goals[0]
         gx, gy, gh = from_habitat_position(_vec(g.get("position"), 3, "goals[0].position"))
         if g.get("rotation") is not None:
-            gyaw = habitat_rotation_to_yaw(_vec(g["rotation"], 4, "goals[0].rotation"))
+            gyaw = _yaw(g["rotation"], "goals[0].rotation")
         elif ours.get("goal_rotation") is not None:
-            gyaw = habitat_rotation_to_yaw(_vec(ours["goal_rotation"], 4, "memnav.goal_rotation"))
+            gyaw = _yaw(ours["goal_rotation"], "memnav.goal_rotation")
         else:  # the public dataset has none: Habitat's heading from the id
             gyaw = default_goal_yaw(eid)
         radius = g.get("radius")
@@ -387,6 +400,15 @@ def _vec(v: Any, n: int, name: str) -> list[float]:
     return list(v)
 
 
+def _yaw(v: Any, name: str) -> float:
+    """``habitat_rotation_to_yaw`` of field ``name``, its errors naming the field."""
+    q = _vec(v, 4, name)
+    try:
+        return habitat_rotation_to_yaw(q)
+    except ValueError as e:
+        raise ValueError(f"{name}: {e}") from None
+
+
 def _bins_of(geodesic: float) -> list[str]:
     return [name for name, (lo, hi) in DIFFICULTIES.items() if lo <= geodesic < hi][:1]
 
@@ -396,6 +418,46 @@ def difficulty_of(geodesic: float) -> str:
         if lo <= geodesic < hi:
             return name
     raise ValueError(f"geodesic distance {geodesic!r} is outside every difficulty bin")
+
+
+# ----------------------------------------------------------------------------- navigability
+
+
+def nearest_navigable(grid: NavGrid, x: float, y: float) -> float:
+    """Distance (m) from (x, y) to the nearest island cell centre (a scan of the island:
+    for error messages only)."""
+    i, j = np.nonzero(grid.island)
+    cx = grid.origin[0] + (j + 0.5) * grid.res
+    cy = grid.origin[1] + (i + 0.5) * grid.res
+    return float(np.hypot(cx - x, cy - y).min())
+
+
+def off_island(grid: NavGrid, ep: Episode) -> str | None:
+    """What keeps ``ep`` from being served on its scene's ``grid``: ``"episode 'e7': start
+    (x, y) is off the navigable island of scene 's' (nearest navigable cell 0.40 m away)"``
+    (or its goal), None when both lie on the island. The env's reset says this;
+    ``check_navigable`` prefixes the file."""
+    for what, (x, y, _) in (("start", ep.start), ("goal", ep.goal)):
+        if not grid.is_navigable(x, y):
+            how = "is off" if what == "start" else "is unreachable: off"
+            return (f"episode {ep.episode_id!r}: {what} ({x:.2f}, {y:.2f}) {how} the navigable "
+                    f"island of scene {ep.scene_id!r} (nearest navigable cell "
+                    f"{nearest_navigable(grid, x, y):.2f} m away)")
+    return None
+
+
+def check_navigable(episodes: list[Episode], grid: NavGrid, where: str | Path) -> None:
+    """Raises a one-line ``ValueError`` naming ``where`` (the episodes file) for the first
+    of ``episodes`` (one scene's, on its ``grid``) whose start or goal is off the navigable
+    island, and how many more are. Two vectorised lookups: cheap for thousands."""
+    if not episodes:
+        return
+    pts = np.array([(e.start[0], e.start[1], e.goal[0], e.goal[1]) for e in episodes])
+    bad = np.flatnonzero(~(grid.navigable(pts[:, 0], pts[:, 1])
+                           & grid.navigable(pts[:, 2], pts[:, 3])))
+    if len(bad):
+        more = f"; {len(bad) - 1} more episodes of this scene likewise" if len(bad) > 1 else ""
+        raise ValueError(f"{where}: {off_island(grid, episodes[bad[0]])}{more}")
 
 
 class EpisodeList(list):
@@ -423,7 +485,9 @@ def save_episodes(episodes: Iterable[Episode], path: str | Path, format: str = "
 
 
 def load_episodes(path: str | Path) -> EpisodeList:
-    """Reads either format (plain or gzipped); errors name the file and the episode."""
+    """Reads either format (plain or gzipped); errors name the file and the episode. Refuses
+    duplicate ``episode_id``s (``1`` and ``"1"`` count as one: results and logs print ids
+    as text)."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -447,6 +511,13 @@ def load_episodes(path: str | Path) -> EpisodeList:
     if not data:
         raise ValueError(f"{path}: no episodes in this file")
     out = EpisodeList(episode_from_dict(d, f"{path}: episode {i}") for i, d in enumerate(data))
+    first: dict[str, int] = {}
+    for i, e in enumerate(out):
+        j = first.setdefault(str(e.episode_id), i)
+        if j != i:
+            raise ValueError(f"{path}: episode {i} (episode_id {e.episode_id!r}): duplicate "
+                             f"episode_id, also episode {j} (episode_id "
+                             f"{out[j].episode_id!r})")
     out.wrapper = wrapper
     return out
 
@@ -471,6 +542,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, required=True, help="e.g. data/train.json.gz")
     args = p.parse_args(argv)
+    check_output_file(args.out)  # before the episodes are generated, not after
     per_level = args.per_level or (3000 if args.split == "train" else 100)
     if args.scenes is None or args.scenes.isdigit():
         n = int(args.scenes) if args.scenes else None

@@ -5,7 +5,9 @@ and must STOP within ``success_distance`` metres (geodesic) of the goal. Reward:
 in geodesic distance, a slack penalty per step, and a success bonus on a successful STOP.
 Episodes come grouped by scene, ``episodes_per_scene`` in a row (the long-term memory needs
 consecutive episodes of a house); the house model, grid and renderer are kept within a scene
-and rebuilt only on a switch.
+and rebuilt only on a switch. Episodes from a file are checked against a scene's grid when
+it is built (``check_navigable``): one off the navigable island is an error naming the file
+before any episode of that scene is served. A closed env refuses reset, step and render.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ import gymnasium as gym
 import numpy as np
 
 from memnav.envs.assets.sources import resolve_scenes
-from memnav.envs.episodes import DIFFICULTIES, Episode, generate_episodes, load_episodes
+from memnav.envs.episodes import (DIFFICULTIES, Episode, check_navigable, generate_episodes,
+                                  load_episodes, off_island)
 from memnav.envs.motion import Action, MotionConfig, Pose
 from memnav.envs.navgrid import GridConfig
 from memnav.envs.oracle import follower_for
@@ -37,7 +40,8 @@ class ImageNavConfig:
     """Scenes to draw episodes from: ids ('house_<seed>', scene files), directories,
     'procedural:A-B' or 'split:NAME[:N]' (``memnav.envs.assets.sources``), expanded here."""
     episodes_file: str | None = None
-    """Serve these episodes (dataset format) instead of sampling; their scenes are used."""
+    """Serve these episodes (dataset format) instead of sampling; their scenes are used.
+    Each scene's episodes are checked on its grid when the scene is built."""
     episodes_per_scene: int = 100
     """Consecutive episodes served from one scene before switching."""
     difficulties: tuple[str, ...] = ("easy", "medium", "hard")
@@ -161,6 +165,7 @@ class ImageNavEnv(gym.Env):
         self._stream_rng = np.random.default_rng(self.config.worker_index)
         self._episode: Episode | None = None
         self._blank = np.zeros(pano.shape, np.uint8)
+        self._closed = False
 
     # ------------------------------------------------------------------ episode stream
 
@@ -203,13 +208,17 @@ class ImageNavEnv(gym.Env):
 
     def _load_scene(self, scene_id: str) -> Scene:
         if self._scene is None or self._scene.scene_id != scene_id:
-            cached = self._built.get(scene_id)
-            try:
-                self._scene = cached or Scene.load(scene_id, self.config.grid,
-                                                   self.config.motion)
-            except (ValueError, OSError) as e:
-                raise ValueError(f"scene {scene_id!r}: {e}") from e
-            self._built.put(scene_id, self._scene)
+            scene = self._built.get(scene_id)
+            if scene is None:
+                try:
+                    scene = Scene.load(scene_id, self.config.grid, self.config.motion)
+                except (ValueError, OSError) as e:
+                    raise ValueError(f"scene {scene_id!r}: {e}") from e
+                if self._file_episodes is not None:  # once per build: microseconds
+                    check_navigable(self._file_episodes.get(scene_id, []), scene.grid,
+                                    self.config.episodes_file)
+            self._scene = scene
+            self._built.put(scene_id, scene)
             if self._renderer is not None:
                 self._renderer.set_model(self._scene.model, self._scene.data, self._scene.spec)
         if self._renderer is None and self.config.render_observations:
@@ -219,7 +228,12 @@ class ImageNavEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
 
+    def _check_open(self, call: str) -> None:
+        if self._closed:
+            raise RuntimeError(f"ImageNavEnv.{call}: the env is closed")
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_open("reset")
         super().reset(seed=seed)
         if seed is not None:  # a seeded reset restarts the episode stream deterministically
             self._stream_rng = np.random.default_rng([seed, self.config.worker_index])
@@ -250,13 +264,9 @@ class ImageNavEnv(gym.Env):
     def _start_episode(self, ep: Episode) -> None:
         scene = self._load_scene(ep.scene_id)
         grid = scene.grid
-        where = f"scene {ep.scene_id!r}, episode {ep.episode_id!r}"
-        if not grid.is_navigable(ep.start[0], ep.start[1]):
-            raise ValueError(f"{where}: start ({ep.start[0]:.2f}, {ep.start[1]:.2f}) is off the "
-                             "navigable island")
-        if not grid.is_navigable(ep.goal[0], ep.goal[1]):
-            raise ValueError(f"{where}: goal ({ep.goal[0]:.2f}, {ep.goal[1]:.2f}) is "
-                             "unreachable (off the navigable island)")
+        why = off_island(grid, ep)  # file episodes passed at the build: an options["episode"]
+        if why:
+            raise ValueError(why)
         self._episode = ep
         self._goal_field = grid.distance_field(ep.goal[0], ep.goal[1]).filled(np.inf)
         self.pose = Pose(*ep.start)
@@ -273,6 +283,7 @@ class ImageNavEnv(gym.Env):
             self._follower = follower_for(self)
 
     def step(self, action):
+        self._check_open("step")
         if self._episode is None or self._done:
             raise RuntimeError("step() called before reset() or after the episode ended")
         a = _action_index(action, self.action_space.n)
@@ -301,11 +312,17 @@ class ImageNavEnv(gym.Env):
 
     def render(self):
         """An rgb_array strip: the agent's panorama above the goal's."""
+        self._check_open("render")
+        if self._episode is None:
+            raise RuntimeError("render() called before reset()")
         obs = self._observe()
         return np.concatenate([np.concatenate(list(obs["rgb"]), 1),
                                np.concatenate(list(obs["goal"]), 1)], 0)
 
-    def close(self):
+    def close(self) -> None:
+        """Frees the renderer; reset, step and render then raise ``RuntimeError`` (closing
+        again is fine)."""
+        self._closed = True
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -313,6 +330,7 @@ class ImageNavEnv(gym.Env):
     def panorama_at(self, x: float, y: float, yaw: float) -> np.ndarray:
         """The panorama ``(V, H, W, 3)`` the agent would see at pose (x, y, yaw) in the current
         episode's house (replaying a stored trajectory: ``memnav.eval.stop_rule``)."""
+        self._check_open("panorama_at")
         if self._episode is None:
             raise RuntimeError("panorama_at() called before reset()")
         return self._panorama(Pose(x, y, yaw))

@@ -8,10 +8,12 @@ share scenes but draw episodes from differently seeded streams (and tag episode 
 
 from __future__ import annotations
 
+import multiprocessing
 from dataclasses import replace
 
 import gymnasium as gym
 
+from memnav import interrupt
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
 from memnav.envs.workers import SupervisedVectorEnv
 
@@ -23,6 +25,8 @@ class _Make:
         self.config = config
 
     def __call__(self) -> ImageNavEnv:
+        if multiprocessing.parent_process() is not None:  # a worker process, not a sync env
+            interrupt.ignore_sigint()
         return ImageNavEnv(self.config)
 
 

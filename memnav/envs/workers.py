@@ -20,6 +20,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector.async_vector_env import AsyncState
 
+from memnav import interrupt
+
 log = logging.getLogger(__name__)
 
 
@@ -86,6 +88,7 @@ class SupervisedVectorEnv(gym.vector.VectorWrapper):
                 raise self._pending
             out = self._receive("step")
         except EnvWorkerError as err:
+            interrupt.check()  # stopping on a signal (the workers may have had it too)
             if self.restarts >= self.max_restarts:
                 raise
             return self._restart(err)

@@ -490,6 +490,7 @@ def main(argv: list[str] | None = None) -> None:
     o.add_argument("--json", type=Path, default=Path("runs/oracle.json"))
     o.add_argument("--render", action="store_true", help="also render observations (slower)")
     args = p.parse_args(argv)
+    _check_outputs(args)
     if args.which == "curve":  # no GL needed
         return curve(args)
     if args.which == "paired":  # nor here
@@ -505,6 +506,28 @@ def main(argv: list[str] | None = None) -> None:
                 "paired": paired, "pictures": pictures, "video": video,
                 "blind": blind, "curve": curve, "oracle": oracle, "stop-rule": stop_rule}
     commands[args.which](args)
+
+
+FILE_OUTPUTS = {"table": ("out",), "failures": ("out",), "paired": ("out",), "pool": ("out",),
+                "video": ("out",), "blind": ("out",), "curve": ("out",),
+                "stop-rule": ("out", "json"), "oracle": ("json",)}
+"""Each command's options that name a file to write (the others' ``--out`` is a folder)."""
+
+
+def _check_outputs(args) -> None:
+    """Before any work: an output file that names a directory (or lies under a file) fails
+    now, not after the episodes ran."""
+    from memnav.atomic import check_output_file
+
+    for name in FILE_OUTPUTS.get(args.which, ()):
+        if getattr(args, name, None) is not None:
+            check_output_file(getattr(args, name), f"--{name}")
+    for name in ("out", "save") if args.which in ("baselines", "pictures", "stop-rule") else ():
+        value = getattr(args, name, None)
+        if name == "out" and args.which == "stop-rule":
+            continue
+        if value is not None and Path(value).exists() and not Path(value).is_dir():
+            raise ValueError(f"--{name} {value}: is a file; a folder is expected")
 
 
 if __name__ == "__main__":

@@ -12,25 +12,24 @@ rolled at random in training: the goal's own heading says nothing of where it li
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from memnav.lit.expert_data import ExpertDataset
+from memnav.lit.expert_data import ExpertDataset, read_meta
 from memnav.lit.imitation import goal_vectors
 
 
 def open_dataset(path: str | Path) -> ExpertDataset:
-    """An expert dataset directory as written (its own meta.json gives the shapes)."""
-    meta_file = Path(path) / "meta.json"
-    if not meta_file.is_file():
+    """An expert dataset directory as written (its own meta.json gives the shapes), opened
+    read-only: no writer lock, so it opens beside a collection and on a read-only copy."""
+    meta = read_meta(path)
+    if meta is None:
         raise ValueError(f"{path}: not an expert dataset (no meta.json)")
-    meta = json.loads(meta_file.read_text())
     return ExpertDataset(path, tuple(meta["pano"]), meta["max_frames"], meta["max_episodes"],
-                         meta["settings"])
+                         meta["settings"], mode="r")
 
 
 def frames_of(ds: ExpertDataset, rounds: dict[int, str] | None = None) -> dict[str, np.ndarray]:

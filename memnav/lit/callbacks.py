@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+import signal
+import sys
 import time
 from pathlib import Path
 
 import lightning as L
 import torch
 
+from memnav import interrupt
 from memnav.atomic import write_json_atomic
 
 
@@ -74,6 +77,7 @@ class ReachabilityPictures(L.Callback):
 
     def on_fit_end(self, trainer, pl_module):
         from memnav.lit.reachability import ReachabilityModule
+        from memnav.models.checkpoints import safe_load
 
         if not (self.enabled and trainer.is_global_zero
                 and isinstance(pl_module, ReachabilityModule)):
@@ -83,7 +87,7 @@ class ReachabilityPictures(L.Callback):
         dm = trainer.datamodule
         best = getattr(trainer.checkpoint_callback, "best_model_path", "")
         if best:
-            state = torch.load(best, map_location=pl_module.device, weights_only=False)
+            state = safe_load(best, pl_module.device)
             pl_module.load_state_dict(state["state_dict"])
         stats = reachability_pictures(pl_module.net, dm.val_ids[0], dm.camera,
                                       run_dir(trainer) / "pictures", self.n_points,
@@ -139,17 +143,66 @@ class LearningCurve(L.Callback):
                 cb.extra.update({k: _clean(v) for k, v in extra.items()})
 
 
-class CheckpointOnSigterm(L.Callback):
-    """SIGTERM (``kill``, a scheduler's preemption): Lightning ends the run right after the
-    running batch (``SIGTERMException``) but saves nothing, and a PPO run checkpoints only
-    every few hundred updates. This writes ``last.ckpt`` first, so ``--ckpt_path`` resumes
-    from the update that finished. Single process only: under DDP a save is collective and
-    the signal may reach one rank alone."""
+class StopOnSignal(L.Callback):
+    """SIGINT (Ctrl-C) or SIGTERM during fit: the run stops at the next safe point
+    (``memnav.interrupt.check``: each env step of a PPO rollout or a DAgger round, each
+    batch's end), this writes ``last.ckpt`` of the last finished update, closes the module's
+    env workers (its ``teardown``, which Lightning skips after an exception) and leaves on the
+    exception an ``Interrupted`` (``memnav_interrupted``) with the checkpoint's path and the
+    command that resumes, which ``python -m memnav.lit`` prints as one line before exiting
+    with status 128 + signal. Lightning's own SIGTERM stop (``SIGTERMException``) is handled
+    the same way. Single process only: under DDP a save is collective and a signal may reach
+    one rank alone, so there Lightning's handling stands (the periodic checkpoints)."""
+
+    def __init__(self):
+        self._previous = None  # the handlers this callback replaced (not the CLI's)
+        self._started = False
+
+    def setup(self, trainer, pl_module, stage):
+        if stage == "fit" and trainer.world_size == 1 and not interrupt.installed():
+            self._previous = interrupt.install()
+
+    def on_train_start(self, trainer, pl_module):
+        self._started = True
+        interrupt.safe_points()
+
+    def teardown(self, trainer, pl_module, stage):
+        if stage == "fit":
+            interrupt.restore(self._previous)
+            self._previous = None
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx):
+        interrupt.check()
+
+    def on_exception(self, trainer, pl_module, exception):
+        from lightning.pytorch.utilities.exceptions import SIGTERMException
+
+        signum = (exception.signum if isinstance(exception, interrupt.Interrupted) else
+                  signal.SIGTERM if isinstance(exception, SIGTERMException) else None)
+        if signum is not None and trainer.world_size == 1:
+            saved = self._save(trainer, pl_module) if self._started else (None, None)
+            stopped = interrupt.Interrupted(signum, *saved)
+            exception.memnav_interrupted = stopped
+        try:  # the env workers: a failure (a full disk, say) must not leave them running
+            pl_module.teardown("fit")
+        finally:
+            interrupt.restore(self._previous)
+            self._previous = None
+
+    @staticmethod
+    def _save(trainer, pl_module) -> tuple[str | None, str | None]:
         ckpt = trainer.checkpoint_callback
-        if not (trainer.received_sigterm and trainer.world_size == 1 and ckpt and ckpt.dirpath):
-            return
+        if not (ckpt and ckpt.dirpath):
+            return None, None
+        if hasattr(pl_module, "on_interrupt"):  # e.g. PPO: statistics of the cut rollout out
+            pl_module.on_interrupt()
         path = Path(ckpt.dirpath) / f"{ckpt.CHECKPOINT_NAME_LAST}{ckpt.FILE_EXTENSION}"
-        trainer.save_checkpoint(path)
-        print(f"SIGTERM: stopping; checkpoint of step {trainer.global_step} in {path}")
+        try:
+            trainer.save_checkpoint(path, weights_only=False)  # the full state: it resumes
+        except Exception as e:  # noqa: BLE001 - reported; the previous checkpoint stands
+            print(f"could not write {path}: {e}", file=sys.stderr)
+            return None, None
+        config = run_dir(trainer) / "config.yaml"
+        resume = (f"python -m memnav.lit fit --config {config} --ckpt_path {path}"
+                  if config.exists() else f"--ckpt_path {path}")
+        return str(path), resume

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import sys
 from argparse import ArgumentError
 from pathlib import Path
@@ -26,12 +27,16 @@ import lightning as L
 import yaml
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.cli import LightningCLI
+from lightning.pytorch.utilities.exceptions import SIGTERMException
 
+from memnav import interrupt
 from memnav.atomic import write_json_atomic
 from memnav.cli_errors import one_line, one_line_errors
-from memnav.lit.callbacks import LearningCurve, ReachabilityPictures, RunSummary, run_dir
+from memnav.lit.callbacks import (LearningCurve, ReachabilityPictures, RunSummary,
+                                  StopOnSignal, run_dir)
 from memnav.lit.checkpoint_io import AtomicCheckpointIO
 from memnav.lit.config_checks import check_config
+from memnav.lit.run_lock import RunLock
 from memnav.models.checkpoints import read_checkpoint
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
@@ -142,11 +147,41 @@ def parse_error_line(message: str) -> str:
     return "; ".join(dict.fromkeys(leaves)) or one_line(message)
 
 
+def last_checkpoint(cfg) -> tuple[Path | None, str]:
+    """(the newest ``last*.ckpt`` of the run that the parsed config ``cfg`` (a subcommand's)
+    logs to, or None; where it looked and what is there, for the error)."""
+    dirpath = (cfg.get("checkpoint") or {}).get("dirpath")
+    trainer = cfg.get("trainer") or {}
+    logger = trainer.get("logger")
+    root = Path(trainer.get("default_root_dir") or "runs")
+    if dirpath:
+        base, pattern = Path(dirpath), "."
+    elif logger is False:
+        base, pattern = root, "checkpoints"
+    else:  # a logger (CSV, TensorBoard: save_dir/name/version_*); Lightning's default name
+        init = (logger.get("init_args") or {}) if hasattr(logger, "get") else {}
+        base = Path(init.get("save_dir") or root) / str(init.get("name") or "lightning_logs")
+        pattern = "*/checkpoints"
+    files = [f for f in base.glob(f"{pattern}/last*.ckpt") if f.is_file()]
+    if files:
+        return max(files, key=lambda f: f.stat().st_mtime), ""
+    versions = sorted(p.name for p in base.glob("*") if p.is_dir()) if base.is_dir() else []
+    return None, (f"{base} (runs there: {', '.join(versions)}; none has one)" if versions else
+                  f"{base} (no runs there)")
+
+
 class MemnavCLI(LightningCLI):
     def instantiate_trainer(self, **kwargs) -> L.Trainer:
         trainer = super().instantiate_trainer(**kwargs)
-        # set here rather than as a trainer default: it stays out of the saved config.yaml
+        # set here rather than as trainer defaults: they stay out of the saved config.yaml
         trainer.strategy.checkpoint_io = AtomicCheckpointIO()
+        if not any(isinstance(cb, StopOnSignal) for cb in trainer.callbacks):
+            trainer.callbacks.append(StopOnSignal())
+        if self.subcommand == "fit" and trainer.is_global_zero:
+            self.run_lock = RunLock(run_dir(trainer))  # a second fit into it is refused
+        if self.subcommand == "fit" and trainer.world_size == 1 and not interrupt.installed():
+            # from here, not from StopOnSignal.setup: random walks and expert data come first
+            self.signal_handlers = interrupt.install(immediate=True)
         return trainer
 
     def parse_arguments(self, parser, args) -> None:
@@ -161,9 +196,25 @@ class MemnavCLI(LightningCLI):
         inputs (checkpoints, view size, option groups) checked under their flags, before
         anything runs (the seed's log line included) and before jsonargparse builds the
         modules and buries their errors in a Union dump."""
+        self._resolve_last()
         self._merge_ckpt_hparams()
         sub = self.config.get("subcommand")
         check_config(self.config[sub] if sub else self.config)
+
+    def _resolve_last(self) -> None:
+        """``--ckpt_path last``: the newest ``last*.ckpt`` of this run's name (every version
+        of ``save_dir/name``, or ``--checkpoint.dirpath``), not Lightning's reading, which
+        looks in the new version's empty folder, warns and trains from scratch."""
+        sub = self.config.get("subcommand")
+        cfg = self.config[sub] if sub else self.config
+        if cfg.get("ckpt_path") != "last":
+            return
+        found, where = last_checkpoint(cfg)
+        if found is None:
+            raise ValueError(f"--ckpt_path last: no last.ckpt under {where}; give the "
+                             "checkpoint's path instead")
+        print(f"--ckpt_path last: resuming from {found}", file=sys.stderr)
+        cfg["ckpt_path"] = str(found)
 
     def _merge_ckpt_hparams(self) -> None:
         """As Lightning's ``_parse_ckpt_path`` (a checkpoint's hyperparameters override the
@@ -264,6 +315,39 @@ def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str
     return first, goal, il, second
 
 
+def config_files(argv: list[str]) -> list[str]:
+    """The ``--config`` files of a command line, in order."""
+    out = []
+    for i, a in enumerate(argv):
+        if a == "--config" and i + 1 < len(argv):
+            out.append(argv[i + 1])
+        elif a.startswith("--config="):
+            out.append(a.split("=", 1)[1])
+    return out
+
+
+def check_config_file(path: str) -> None:
+    """A ``--config`` file that jsonargparse would word without its name (an empty file:
+    "Unexpected config"; a syntax error: ``"<unicode string>"``) is a ``ValueError`` naming
+    it and the line; a missing file is left to jsonargparse, which names it."""
+    p = Path(path)
+    if not p.is_file():
+        return
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ValueError(f"--config {path}: not valid YAML{at}: {e.problem or e.context}") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as e:
+        raise ValueError(f"--config {path}: not valid YAML: {one_line(str(e))}") from None
+    if data is None:
+        raise ValueError(f"--config {path}: empty (no options in it)")
+    if not isinstance(data, dict):
+        raise ValueError(f"--config {path}: expected a mapping of options (trainer:, model:, "
+                         f"...) at the top, got a {type(data).__name__}")
+
+
 @one_line_errors
 def main(args: list[str] | None = None) -> MemnavCLI:
     """The CLI on ``args`` (default ``sys.argv[1:]``); a bad input exits with one ``error:``
@@ -273,8 +357,11 @@ def main(args: list[str] | None = None) -> MemnavCLI:
         return pipeline()[-1]
     if argv[:1] == ["fit"] and not any(a == "--config" or a.startswith("--config=") for a in argv):
         argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # stage 1's default + overrides
+    for path in config_files(argv):
+        check_config_file(path)
     sys.argv = sys.argv[:1]  # the arguments travel in ``args`` (possibly with the default)
     # no datamodule class: `data` is an optional subclass (PPO builds its own environments)
+    handlers = {s: signal.getsignal(s) for s in interrupt.SIGNALS}  # the fit installs its own
     try:
         cli = MemnavCLI(L.LightningModule, None, subclass_mode_model=True, args=argv,
                         trainer_defaults={"default_root_dir": "runs"},
@@ -286,6 +373,17 @@ def main(args: list[str] | None = None) -> MemnavCLI:
         if UNION_DUMP not in str(e):
             raise
         raise ValueError(parse_error_line(str(e))) from e
+    except (interrupt.Interrupted, SIGTERMException) as e:  # StopOnSignal's checkpoint
+        stopped = getattr(e, "memnav_interrupted", None) or interrupt.Interrupted(
+            getattr(e, "signum", signal.SIGTERM))
+        print(stopped.describe(), file=sys.stderr, flush=True)
+        raise SystemExit(stopped.exit_code) from None
+    except KeyboardInterrupt:  # Ctrl-C before the fit's handlers are in place
+        print(interrupt.Interrupted(signal.SIGINT).describe(), file=sys.stderr, flush=True)
+        raise SystemExit(128 + signal.SIGINT) from None
+    finally:
+        RunLock.release_all()
+        interrupt.restore(handlers)
     trainer: L.Trainer = cli.trainer
     if trainer.is_global_zero and cli.subcommand:
         d = run_dir(trainer)

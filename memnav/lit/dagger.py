@@ -25,6 +25,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
+from memnav import interrupt
 from memnav.envs import gl
 from memnav.envs.imagenav import ImageNavConfig
 from memnav.envs.vector import make_vector_env
@@ -133,6 +134,7 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
                           torch.ones(num_workers, dtype=torch.bool), list(info["scene_id"]))
         remaining = list(todo)
         while any(remaining):
+            interrupt.check()  # a signal: stop here; the committed episodes resume the round
             labels = np.asarray(info["expert_action"], np.int64)
             actions = labels.copy()
             expert = np.ones(num_workers, bool)

@@ -10,7 +10,8 @@ hash of the settings, so a later run with the same scenes and settings reuses it
 - ``poses.f8`` ``(max_frames, 3)``: the agent's pose (x, y, yaw) at each frame, exact;
 - ``goals.u8`` ``(max_episodes, V, H, W, 3)``: each episode's goal panorama, once;
 - ``index.jsonl``: one line per committed episode (its frames' offset and length, goal
-  slot, scene, round, the worker stream and its position in it, outcome).
+  slot, scene, round, the worker stream and its position in it, outcome);
+- ``.writer.lock``: flocked by the one writer, holding its pid.
 
 What the memories need is recomputed from these: the frames of an episode in order, and the
 episodes of one worker stream in order (the long-term memory persists over a scene's
@@ -19,7 +20,25 @@ consecutive episodes), both given by the index.
 **Writes.** An episode's frames and goal are written and flushed first, then its index line
 is appended and fsynced: the line is the commit. A killed run loses at most the episodes in
 flight; on reopening, frames past the last committed episode are free space again, and a
-torn last line is ignored.
+torn last line is ignored (a writer cuts it off, so its next line does not join it).
+
+**One writer.** ``mode="r+"`` (the default) reads and appends and takes an exclusive
+``flock`` on ``.writer.lock``: a writer in another process is refused at once, naming the
+holder's pid (``wait`` seconds: it waits that long first). Writers in one process share the
+lock and each catches up on the others' commits before appending. The kernel drops the lock
+when the holder closes (``close``, garbage collection) or dies; a forked child does not keep
+it. ``mode="r"`` maps the files read-only, takes no lock (a read-only copy or directory
+opens) and refuses ``append``; ``refresh`` reads the commits a writer made since (a reader's
+view is of its last read: the ring may since have reused its oldest DAgger episodes' frames).
+
+**Checks.** Opening checks what is cheap to check: once the index has a committed episode,
+every data file must exist at exactly its size, and every index line's ``n`` (increasing),
+``start``, ``length`` and ``goal_slot`` must lie in range. A damaged dataset is refused
+(a one-line ``ValueError`` naming the file and what is wrong); ``repair=True`` (a writer)
+drops the damaged episodes instead: out-of-range lines, and those whose frames or goal lay
+past a truncated or missing file's end (content is not checked). It rewrites the index
+atomically with the live episodes, re-extends the files, warns how many it dropped and
+keeps that count in ``repaired``. A fresh dataset (no index line) creates its files sparse.
 
 **Bound.** At most ``max_frames`` frames (``max_frames * V * H * W * 3`` bytes, e.g. 49 KiB
 per frame at 4 x 64^2) and ``max_episodes`` goals. The frames are a ring over whole episodes
@@ -36,12 +55,17 @@ episodes go too, oldest first, as in a plain ring.
 from __future__ import annotations
 
 import bisect
+import dataclasses
+import fcntl
 import hashlib
 import json
 import os
+import threading
+import time
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Literal
 
 import numpy as np
 
@@ -49,6 +73,7 @@ from memnav.atomic import write_json_atomic
 from memnav.envs.assets.fingerprint import scene_fingerprint
 
 FORMAT_VERSION = 1
+LOCK_NAME = ".writer.lock"
 
 
 @dataclass
@@ -116,109 +141,428 @@ def collection_settings(cfg, workers: int, seed: int, rank: int = 0,
     return out
 
 
+def read_meta(path: str | Path) -> dict[str, Any] | None:
+    """A dataset directory's ``meta.json`` (None where there is none); garbage in it is a
+    one-line ``ValueError`` naming the file."""
+    f = Path(path) / "meta.json"
+    try:
+        data = f.read_bytes()
+    except FileNotFoundError:
+        return None
+    try:
+        meta = json.loads(data)
+    except ValueError as e:  # JSONDecodeError, or bytes that are not UTF-8
+        raise ValueError(f"{f}: not valid JSON ({e}); the dataset's metadata is damaged") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{f}: a JSON {type(meta).__name__}, not an object; the dataset's "
+                         "metadata is damaged")
+    return meta
+
+
+class DatasetLocked(RuntimeError):
+    """Another process holds the dataset's writer lock."""
+
+
+class _WriterLock:
+    """The ``flock`` on a dataset's ``.writer.lock``: one per directory per process, shared
+    by that process's writers (counted) and released with the last of them."""
+
+    held: dict[str, "_WriterLock"] = {}
+    guard = threading.Lock()
+
+    def __init__(self, key: str, fd: int):
+        self.key, self.fd, self.users = key, fd, 0
+        self.mutex = threading.RLock()
+        """Serialises this process's appends (each catches up on the index first)."""
+
+    @classmethod
+    def acquire(cls, path: Path, wait: float) -> "_WriterLock":
+        key = os.path.realpath(path)
+        with cls.guard:
+            lock = cls.held.get(key)
+            if lock is None:
+                lock = cls.held[key] = cls(key, _flock(path, wait))
+            lock.users += 1
+            return lock
+
+    def release(self) -> None:
+        with _WriterLock.guard:
+            self.users -= 1
+            if self.users > 0 or self.fd < 0:
+                return
+            if _WriterLock.held.get(self.key) is self:
+                del _WriterLock.held[self.key]
+            fd, self.fd = self.fd, -1
+            os.close(fd)  # drops the flock
+
+
+def _flock(path: Path, wait: float) -> int:
+    """An fd of ``path``'s lock file holding its exclusive flock, after up to ``wait`` s."""
+    f = path / LOCK_NAME
+    try:
+        fd = os.open(f, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as e:
+        raise ValueError(f"{f}: cannot open the writer lock ({e.strerror}); open the dataset "
+                         "with mode='r' to read it") from None
+    deadline = time.monotonic() + max(0.0, wait)
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            break
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+                os.close(fd)
+                waited = f" (waited {wait:g} s)" if wait > 0 else ""
+                raise DatasetLocked(f"{path}: another process (pid {holder}, {LOCK_NAME}) "
+                                    f"writes this dataset{waited}; open it with mode='r' to "
+                                    "read, or pass wait=SECONDS to wait for it") from None
+            time.sleep(0.05)
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    return fd
+
+
+def _forget_locks_in_child() -> None:
+    # a forked child (env workers) shares the parent's flock through the fd it inherited:
+    # closing it here lets the lock go with the parent (LOCK_UN would release the parent's)
+    _WriterLock.guard = threading.Lock()
+    for lock in _WriterLock.held.values():
+        os.close(lock.fd)
+        lock.fd = -1
+    _WriterLock.held.clear()
+
+
+os.register_at_fork(after_in_child=_forget_locks_in_child)
+
+
 class ExpertDataset:
-    """Memory-mapped episodes (see the module docstring). Single writer; readers in the
-    same process see every committed episode.
+    """Memory-mapped episodes (see the module docstring). One writing process at a time;
+    readers see what was committed when they opened or last ``refresh``-ed.
 
     Args:
-        path: the dataset's directory (created if missing).
+        path: the dataset's directory (created if missing, by a writer).
         pano: one panorama's shape ``(V, H, W, 3)``.
         max_frames: frame capacity.
         max_episodes: goal capacity (None: ``max_frames // 8``).
         settings: what the data were collected with (written to ``meta.json``; reopening
             with other settings is an error naming the directory).
+        mode: ``"r+"`` reads and appends (takes the writer lock); ``"r"`` only reads.
+        repair: drop the damaged episodes instead of refusing the dataset (a writer only).
+        wait: seconds to wait for another process's writer lock (0: refuse at once).
     """
 
     def __init__(self, path: str | Path, pano: tuple[int, ...], max_frames: int,
-                 max_episodes: int | None = None, settings: dict[str, Any] | None = None):
+                 max_episodes: int | None = None, settings: dict[str, Any] | None = None,
+                 *, mode: Literal["r", "r+"] = "r+", repair: bool = False,
+                 wait: float = 0.0):
         if max_frames < 1:
             raise ValueError(f"max_frames: must be >= 1, got {max_frames}")
+        if mode not in ("r", "r+"):
+            raise ValueError(f"mode: 'r' (read) or 'r+' (read and append), got {mode!r}")
+        if repair and mode == "r":
+            raise ValueError(f"{path}: repair=True rewrites the dataset and needs mode='r+'")
         self.path = Path(path)
         self.pano = tuple(int(x) for x in pano)
         self.max_frames = int(max_frames)
         self.max_episodes = int(max_episodes or max(1, max_frames // 8))
         self.settings = settings or {}
-        self.path.mkdir(parents=True, exist_ok=True)
+        self.mode = mode
+        self.repaired = 0
+        """Damaged episodes this opening dropped (``repair=True``)."""
+        self._index = self.path / "index.jsonl"
+        self._lock: _WriterLock | None = None
+        if mode == "r+":
+            self.path.mkdir(parents=True, exist_ok=True)
+            self._lock = _WriterLock.acquire(self.path, wait)
+        try:
+            self._open(repair)
+        except BaseException:
+            self.close()
+            raise
+
+    @classmethod
+    def open(cls, root: str | Path, settings: dict[str, Any], pano: tuple[int, ...],
+             max_frames: int, max_episodes: int | None = None, *,
+             mode: Literal["r", "r+"] = "r+", repair: bool = False,
+             wait: float = 0.0) -> "ExpertDataset":
+        """The dataset of ``settings`` under ``root`` (``root/<hash of settings>``)."""
+        return cls(Path(root) / settings_key(settings), pano, max_frames, max_episodes,
+                   settings, mode=mode, repair=repair, wait=wait)
+
+    def close(self) -> None:
+        """Releases the writer lock (the maps stay readable); appending is refused after."""
+        lock, self._lock = getattr(self, "_lock", None), None
+        if lock is not None:
+            lock.release()
+
+    def __enter__(self) -> "ExpertDataset":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown
+            pass
+
+    # ------------------------------------------------------------------ storage
+
+    def _layout(self) -> dict[str, tuple[Any, tuple[int, ...], str]]:
+        """Each data file's dtype, shape and the capacity that sizes it."""
+        return {"frames.u8": (np.uint8, (self.max_frames, *self.pano), "max_frames"),
+                "labels.i1": (np.int8, (self.max_frames,), "max_frames"),
+                "taken.i1": (np.int8, (self.max_frames,), "max_frames"),
+                "poses.f8": (np.float64, (self.max_frames, 3), "max_frames"),
+                "goals.u8": (np.uint8, (self.max_episodes, *self.pano), "max_episodes")}
+
+    def _open(self, repair: bool) -> None:
         meta = {"version": FORMAT_VERSION, "pano": list(self.pano),
                 "max_frames": self.max_frames, "max_episodes": self.max_episodes,
                 "settings": json.loads(json.dumps(self.settings, default=str))}
-        meta_path = self.path / "meta.json"
-        if meta_path.exists():
-            old = json.loads(meta_path.read_text())
-            if old != meta:
-                diff = sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
-                raise ValueError(f"{self.path}: an expert dataset written with other settings "
-                                 f"(differs in {diff}); use another directory or delete it")
-        else:
-            write_json_atomic(meta_path, meta)
-        self.frames = self._map("frames.u8", np.uint8, (self.max_frames, *self.pano))
-        self.labels = self._map("labels.i1", np.int8, (self.max_frames,))
-        self.taken = self._map("taken.i1", np.int8, (self.max_frames,))
-        self.poses = self._map("poses.f8", np.float64, (self.max_frames, 3))
-        self.goals = self._map("goals.u8", np.uint8, (self.max_episodes, *self.pano))
+        old = read_meta(self.path)
+        if old is None:
+            if self.mode == "r":
+                raise ValueError(f"{self.path}: not an expert dataset (no meta.json)")
+            write_json_atomic(self.path / "meta.json", meta)
+        elif old != meta:
+            diff = sorted(k for k in set(old) | set(meta) if old.get(k) != meta.get(k))
+            raise ValueError(f"{self.path}: an expert dataset written with other settings "
+                             f"(differs in {diff}); use another directory or delete it")
+        self._reset_view()
+        recs = self._read_index(cut_torn=self.mode == "r+")
+        rows, missized = self._file_rows(len(recs), repair)
+        problems = {line: p for line, rec in recs if (p := self._problem(rec, rows))}
+        if problems and not repair:
+            line, problem = next(iter(problems.items()))
+            raise ValueError(f"{self._index}: line {line}: {problem}; "
+                             f"{self._damaged(len(recs))}")
+        for line, rec in recs:
+            self._admit(self._stand_in(line, rec) if line in problems else rec)
+        dropped = [n for n in self.live if n < 0]  # the damaged still live
+        for n in dropped:
+            self._drop(n)
+        if problems or missized:
+            self._repair(len(dropped), len(problems), missized)
+        self.frames = self._map("frames.u8")
+        self.labels = self._map("labels.i1")
+        self.taken = self._map("taken.i1")
+        self.poses = self._map("poses.f8")
+        self.goals = self._map("goals.u8")
+
+    def _file_rows(self, committed: int, repair: bool) -> tuple[dict[str, int], list[str]]:
+        """Whole rows each data file holds, and the files of a wrong size (``repair``
+        re-sizes them); such a file with committed episodes is refused unless ``repair``.
+        A writer (re)creates them where no episode is committed."""
+        rows, missized = {}, []
+        for name, (dtype, shape, cap) in self._layout().items():
+            f = self.path / name
+            size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+            have = f.stat().st_size if f.exists() else None
+            if have == size:
+                rows[name] = shape[0]
+                continue
+            if not committed and self.mode == "r+":  # fresh (or killed while creating)
+                with open(f, "ab") as fh:  # sparse: disk is used as frames are written
+                    fh.truncate(size)
+                rows[name] = shape[0]
+                continue
+            pano = f", pano={self.pano}" if name.endswith(".u8") else ""
+            what = (f"{f}: {'missing' if have is None else f'{have} bytes'}, expected {size} "
+                    f"bytes for {cap}={shape[0]}{pano}")
+            if not committed:
+                raise ValueError(f"{what}; the dataset has no committed episodes yet (a "
+                                 "writer creates its files)")
+            if not repair:
+                raise ValueError(f"{what}; {self._damaged(committed)}")
+            rows[name] = min(shape[0], (have or 0) // (size // shape[0]))
+            missized.append(name)
+        return rows, missized
+
+    @staticmethod
+    def _damaged(committed: int) -> str:
+        return (f"the dataset is damaged ({committed} committed episodes); reopen with "
+                "repair=True to drop the damaged episodes, or delete the directory")
+
+    def _problem(self, rec: EpisodeRecord, rows: dict[str, int] | None = None) -> str | None:
+        """What is wrong with an index line (None: nothing): its numbers out of range, or,
+        given the files' ``rows``, its frames or goal past a truncated file's end. Needs
+        ``self._last_n`` (the previous lines' highest ``n``), which it advances."""
+        last, self._last_n = self._last_n, max(self._last_n, _int_or(rec.n, self._last_n))
+        for k in ("n", "start", "length", "goal_slot"):
+            if type(getattr(rec, k)) is not int:
+                return f"{k}={getattr(rec, k)!r} is not an integer"
+        if rec.n <= last:  # two writers committed the same number
+            return f"n={rec.n} does not follow the previous lines' n={last}"
+        if not 0 <= rec.start < self.max_frames:
+            return f"start={rec.start} outside [0, {self.max_frames})"
+        if rec.length < 1:
+            return f"length={rec.length} < 1"
+        if rec.stop > self.max_frames:
+            return f"start+length={rec.stop} > max_frames={self.max_frames}"
+        if not 0 <= rec.goal_slot < self.max_episodes:
+            return f"goal_slot={rec.goal_slot} outside [0, {self.max_episodes})"
+        for name, (_, _, cap) in self._layout().items() if rows else ():
+            if cap == "max_frames" and rec.stop > rows[name]:
+                return f"frames {rec.start}..{rec.stop} past the end of {name} ({rows[name]})"
+            if cap == "max_episodes" and rec.goal_slot >= rows[name]:
+                return f"goal_slot={rec.goal_slot} past the end of {name} ({rows[name]})"
+        return None
+
+    def _stand_in(self, line: int, rec: EpisodeRecord) -> EpisodeRecord:
+        """A damaged line as the replay admits it: it wrote its frames and goal when it
+        was committed, so it still displaces the episodes it overlaps (dropped after)."""
+        start = min(max(_int_or(rec.start, 0), 0), self.max_frames)
+        stop = min(max(_int_or(rec.start, 0) + _int_or(rec.length, 0), start), self.max_frames)
+        slot = _int_or(rec.goal_slot, -1)
+        return dataclasses.replace(rec, n=-line, start=start, length=stop - start,
+                                   goal_slot=slot if 0 <= slot < self.max_episodes else -1)
+
+    def _repair(self, dropped: int, damaged: int, missized: list[str]) -> None:
+        """Rewrites the index with the live episodes (before re-extending the files: a crash
+        between leaves a dataset that is still refused), then sizes the files."""
+        kept = list(self.live.values())
+        if damaged:
+            data = "".join(json.dumps(r.__dict__) + "\n" for r in kept).encode()
+            tmp = self._index.with_name(f".{self._index.name}.{os.getpid()}.tmp")
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, self._index)
+            dir_fd = os.open(self.path, os.O_RDONLY)
+            try:
+                os.fsync(dir_fd)
+            finally:
+                os.close(dir_fd)
+        for name in missized:
+            dtype, shape, _ = self._layout()[name]
+            with open(self.path / name, "ab") as fh:  # lost bytes come back as zeros
+                fh.truncate(int(np.prod(shape)) * np.dtype(dtype).itemsize)
+        self._reset_view()  # as a reopening reads the new index
+        self._read_new()
+        self.repaired = dropped
+        warnings.warn(f"{self.path}: repaired: dropped {dropped} damaged episodes "
+                      f"({damaged} damaged index lines), kept {len(kept)}; re-sized "
+                      f"{missized or 'no files'}", stacklevel=4)
+
+    def _map(self, name: str) -> np.memmap:
+        dtype, shape, _ = self._layout()[name]
+        try:
+            return np.memmap(self.path / name, dtype=dtype, mode=self.mode, shape=shape)
+        except PermissionError as e:
+            raise ValueError(f"{self.path / name}: cannot open for writing ({e.strerror}); "
+                             "open the dataset with mode='r' to read it") from None
+
+    # ------------------------------------------------------------------ the index
+
+    def _reset_view(self) -> None:
         self.live: dict[int, EpisodeRecord] = {}
         """Live episodes by commit number (commit order)."""
         self._starts: list[tuple[int, int]] = []  # (start, n) of the live, sorted: no overlaps
         self._slots: dict[int, int] = {}  # goal slot -> n
         self._next_n = 0
         self._cursor = 0
-        self._index = self.path / "index.jsonl"
-        for rec in self._read_index():
-            self._admit(rec)
+        self._pos = 0  # index bytes read
+        self._line = 1  # the line number at _pos
+        self._ino: int | None = None  # the index file read (a rewrite is a new one)
+        self._last_n = -1  # the highest n read
+        self._nrec = 0  # index records read
 
-    @classmethod
-    def open(cls, root: str | Path, settings: dict[str, Any], pano: tuple[int, ...],
-             max_frames: int, max_episodes: int | None = None) -> "ExpertDataset":
-        """The dataset of ``settings`` under ``root`` (``root/<hash of settings>``)."""
-        return cls(Path(root) / settings_key(settings), pano, max_frames, max_episodes,
-                   settings)
-
-    # ------------------------------------------------------------------ storage
-
-    def _map(self, name: str, dtype, shape: tuple[int, ...]) -> np.memmap:
-        f = self.path / name
-        size = int(np.prod(shape)) * np.dtype(dtype).itemsize
-        if not f.exists() or f.stat().st_size != size:
-            with open(f, "ab") as fh:  # sparse: disk is used as frames are written
-                fh.truncate(size)
-        return np.memmap(f, dtype=dtype, mode="r+", shape=shape)
-
-    def _read_index(self) -> Iterable[EpisodeRecord]:
-        if not self._index.exists():
-            return
-        with open(self._index, "rb") as fh:
+    def _read_index(self, cut_torn: bool = False) -> list[tuple[int, EpisodeRecord]]:
+        """The index's records past ``self._pos`` with their line numbers (``_pos`` and
+        ``_line`` advance past them). A torn last line is left unread, or, with
+        ``cut_torn`` (the writer), cut off."""
+        try:
+            fh = open(self._index, "rb")
+        except FileNotFoundError:
+            return []
+        with fh:
+            self._ino = os.fstat(fh.fileno()).st_ino
+            fh.seek(self._pos)
             data = fh.read()
-        lines = data.split(b"\n")
-        for k, line in enumerate(lines):
-            if not line.strip():
-                continue
-            try:
-                yield EpisodeRecord(**json.loads(line))
-            except (json.JSONDecodeError, TypeError) as e:
-                if k == len(lines) - 1:  # a torn last line: the run was killed mid-append
-                    return
-                raise ValueError(f"{self._index}: line {k + 1} is corrupt ({e})") from None
+        out: list[tuple[int, EpisodeRecord]] = []
+        segments = data.split(b"\n")
+        used = 0
+        for k, seg in enumerate(segments):
+            last = k == len(segments) - 1
+            if seg.strip():
+                try:
+                    out.append((self._line + k, EpisodeRecord(**json.loads(seg))))
+                except (ValueError, TypeError) as e:
+                    if not last:
+                        raise ValueError(f"{self._index}: line {self._line + k} is corrupt "
+                                         f"({e})") from None
+                    if cut_torn:  # killed mid-append; the next commit must not join it
+                        with open(self._index, "r+b") as w:
+                            w.truncate(self._pos + used)
+                    break
+            used += len(seg) + (not last)
+        self._line += data[:used].count(b"\n")
+        self._pos += used
+        if cut_torn and used == len(data) and data and not data.endswith(b"\n"):
+            with open(self._index, "ab") as w:  # a whole last line, unended
+                w.write(b"\n")
+            self._line, self._pos = self._line + 1, self._pos + 1
+        self._nrec += len(out)
+        return out
+
+    def _read_new(self) -> list[tuple[int, EpisodeRecord]]:
+        """Reads and admits the records past ``_pos``, refusing a damaged one."""
+        recs = self._read_index()
+        for line, rec in recs:
+            if (problem := self._problem(rec)) is not None:
+                raise ValueError(f"{self._index}: line {line}: {problem}; "
+                                 f"{self._damaged(self._nrec)}")
+            self._admit(rec)
+        return recs
+
+    def refresh(self) -> int:
+        """Reads the episodes committed since this object last read the index (by a writer
+        in another process, or another writer object in this one); returns how many.
+        A rewritten index (a repair) is read again whole."""
+        try:
+            st = os.stat(self._index)
+        except FileNotFoundError:
+            return 0
+        if self._ino is not None and (st.st_ino != self._ino or st.st_size < self._pos):
+            self._reset_view()
+        elif st.st_size == self._pos:
+            return 0
+        return len(self._read_new())
 
     def _admit(self, rec: EpisodeRecord) -> None:
-        """Makes ``rec`` live, dropping the episodes whose frames or goal slot it reuses."""
-        k = bisect.bisect_left(self._starts, (rec.start, -1))
-        if k and self.live[self._starts[k - 1][1]].stop > rec.start:
-            k -= 1  # the one before starts earlier but reaches into rec
+        """Makes ``rec`` live, dropping the episodes whose frames or goal slot it reuses
+        (a stand-in, ``n < 0``, may have no frames or no slot and moves no cursor)."""
         drop = []
-        while k < len(self._starts) and self._starts[k][0] < rec.stop:
-            drop.append(self._starts.pop(k)[1])
+        if rec.length > 0:
+            k = bisect.bisect_left(self._starts, (rec.start, -2 ** 62))
+            if k and self.live[self._starts[k - 1][1]].stop > rec.start:
+                k -= 1  # the one before starts earlier but reaches into rec
+            while k < len(self._starts) and self._starts[k][0] < rec.stop:
+                drop.append(self._starts[k][1])
+                k += 1
         if rec.goal_slot in self._slots:
             drop.append(self._slots[rec.goal_slot])
         for n in set(drop):
-            old = self.live.pop(n)
-            self._slots.pop(old.goal_slot, None)
-            if (old.start, n) in self._starts:  # dropped for its goal slot only
-                self._starts.remove((old.start, n))
+            self._drop(n)
         self.live[rec.n] = rec
-        bisect.insort(self._starts, (rec.start, rec.n))
-        self._slots[rec.goal_slot] = rec.n
-        self._next_n = rec.n + 1
-        self._cursor = rec.stop
+        if rec.length > 0:
+            bisect.insort(self._starts, (rec.start, rec.n))
+        if rec.goal_slot >= 0:
+            self._slots[rec.goal_slot] = rec.n
+        if rec.n >= 0:
+            self._next_n = rec.n + 1
+            self._cursor = rec.stop
+
+    def _drop(self, n: int) -> None:
+        old = self.live.pop(n)
+        if self._slots.get(old.goal_slot) == n:
+            del self._slots[old.goal_slot]
+        if (old.start, n) in self._starts:
+            self._starts.remove((old.start, n))
 
     def _place(self, n_frames: int) -> int:
         """Where the next episode of ``n_frames`` goes (see the module's "Bound"): the
@@ -250,6 +594,10 @@ class ExpertDataset:
         ``taken`` ``(L,)`` actions, ``poses`` ``(L, 3)``, ``goal_pano`` ``(V, H, W, 3)``; ``meta``
         the remaining ``EpisodeRecord`` fields (scene_id, episode_id, difficulty, goal
         pose, round, learner, stream, seq, success, expert_share)."""
+        if self._lock is None or self._lock.fd < 0:  # read-only, closed, or a forked child
+            state = ("opened read-only (mode='r')" if self.mode == "r" else
+                     "closed" if self._lock is None else "a forked child's copy")
+            raise ValueError(f"{self.path}: {state}; open it with mode='r+' to append")
         n_frames = len(frames)
         if not 0 < n_frames <= self.max_frames:
             raise ValueError(f"{self.path}: an episode of {n_frames} frames does not fit "
@@ -257,28 +605,34 @@ class ExpertDataset:
         if frames.shape[1:] != self.pano or goal_pano.shape != self.pano:
             raise ValueError(f"{self.path}: panoramas of shape {frames.shape[1:]} / "
                              f"{goal_pano.shape}, this dataset stores {self.pano}")
-        start = self._place(n_frames)
-        n = self._next_n
-        rec = EpisodeRecord(n=n, start=start, length=n_frames, goal_slot=self._goal_slot(),
-                            **{k: meta[k] for k in ("scene_id", "episode_id", "difficulty",
-                                                    "round", "learner", "stream", "seq")},
-                            goal=[float(x) for x in meta["goal"]],
-                            success=bool(meta["success"]),
-                            expert_share=float(meta["expert_share"]))
-        sl = slice(start, start + n_frames)
-        self.frames[sl] = frames
-        self.labels[sl] = labels
-        self.taken[sl] = taken
-        self.poses[sl] = poses
-        self.goals[rec.goal_slot] = goal_pano
-        for m in (self.frames, self.labels, self.taken, self.poses, self.goals):
-            m.flush()
-        line = json.dumps(rec.__dict__) + "\n"
-        with open(self._index, "a") as fh:  # the commit
-            fh.write(line)
-            fh.flush()
-            os.fsync(fh.fileno())
-        self._admit(rec)
+        with self._lock.mutex:
+            self.refresh()  # another writer object of this process may have committed
+            start = self._place(n_frames)
+            rec = EpisodeRecord(n=self._next_n, start=start, length=n_frames,
+                                goal_slot=self._goal_slot(),
+                                **{k: meta[k] for k in ("scene_id", "episode_id",
+                                                        "difficulty", "round", "learner",
+                                                        "stream", "seq")},
+                                goal=[float(x) for x in meta["goal"]],
+                                success=bool(meta["success"]),
+                                expert_share=float(meta["expert_share"]))
+            sl = slice(start, start + n_frames)
+            self.frames[sl] = frames
+            self.labels[sl] = labels
+            self.taken[sl] = taken
+            self.poses[sl] = poses
+            self.goals[rec.goal_slot] = goal_pano
+            for m in (self.frames, self.labels, self.taken, self.poses, self.goals):
+                m.flush()
+            with open(self._index, "ab") as fh:  # the commit
+                fh.write((json.dumps(rec.__dict__) + "\n").encode())
+                fh.flush()
+                os.fsync(fh.fileno())
+                self._ino, self._pos = os.fstat(fh.fileno()).st_ino, fh.tell()
+            self._line += 1
+            self._nrec += 1
+            self._last_n = rec.n
+            self._admit(rec)
         return rec
 
     # ------------------------------------------------------------------ reading
@@ -316,3 +670,7 @@ class ExpertDataset:
 
     def goal(self, rec: EpisodeRecord) -> np.ndarray:
         return self.goals[rec.goal_slot]
+
+
+def _int_or(value: Any, default: int) -> int:
+    return value if type(value) is int else default

@@ -25,8 +25,8 @@ from __future__ import annotations
 import math
 import os
 import random
+import sys
 import time
-import warnings
 from dataclasses import asdict
 
 import lightning as L
@@ -40,12 +40,12 @@ from memnav.envs import gl
 from memnav.envs.imagenav import ImageNavConfig
 from memnav.envs.render import CameraConfig
 from memnav.envs.vector import make_env_groups
-from memnav.lit.callbacks import CheckpointOnSigterm
+from memnav.lit.callbacks import StopOnSignal
 from memnav.lit.options import EvalConfig, PPOConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
 from memnav.lit.rollout import Collector, RolloutBuffer, RolloutShape, new_stats
 from memnav.models.agent import AgentConfig, MemoryAgent
-from memnav.models.checkpoints import kind_of
+from memnav.models.checkpoints import RefusedPickle, kind_of, safe_load
 
 
 def _np_state_to_list() -> list:
@@ -65,9 +65,9 @@ def init_policy_weights(path: str, config: AgentConfig) -> dict[str, torch.Tenso
     expected = ("expected a stage-2 (PPO) or imitation checkpoint: a Lightning checkpoint whose "
                 "state_dict holds agent.* weights")
     try:
-        with warnings.catch_warnings():  # e.g. the pickle-protocol warning of a foreign file
-            warnings.simplefilter("ignore")
-            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        ckpt = safe_load(path, "cpu", f"init_checkpoint {path}")
+    except RefusedPickle as e:
+        raise RefusedPickle(f"{e}; {expected}") from None
     except OSError as e:
         raise ValueError(f"init_checkpoint {path}: {e.strerror or e}; {expected}") from e
     except Exception as e:  # noqa: BLE001 - whatever torch raises on a file it cannot parse
@@ -174,7 +174,12 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         if w.render_threads is not None:  # read by Mesa when a worker makes its context
             os.environ["LP_NUM_THREADS"] = str(w.render_threads)
         groups = math.gcd(n, w.env_groups)
-        self._envs = make_env_groups(n, groups, self.env_config(), rank=rank, world_size=world,
+        config = self.env_config()
+        if rank == 0 and n * world > len(config.scenes):
+            print(f"warning: ppo.num_envs {n} x {world} rank(s) > {len(config.scenes)} training "
+                  "scenes: envs share scenes (on different episode streams); task.train_scenes "
+                  "or task.scenes gives more", file=sys.stderr)
+        self._envs = make_env_groups(n, groups, config, rank=rank, world_size=world,
                                      max_restarts=w.max_env_restarts, **vector)
         self._collector = Collector(self.agent, self._envs, self.ppo.gamma,
                                     aux=self.ppo.aux_coef > 0,
@@ -198,6 +203,8 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         """The next rollout (starting the envs on first use)."""
         if self._envs is None:
             self._start_envs()
+        # a stop mid-rollout (``memnav.interrupt``) checkpoints the last finished update
+        self._stats_before = {k: list(q) for k, q in self.stats.items()}
         self._collector.collect(self._buffer)
         self.env_steps += self.ppo.rollout_steps * self.ppo.num_envs
         return self._buffer
@@ -338,8 +345,15 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         np.random.set_state((name, np.asarray(keys, np.uint32), pos, has_gauss, cached))
         random.setstate(extra["rng"]["python"])
 
+    def on_interrupt(self) -> None:
+        """A rollout cut short by a signal: its episodes leave the rolling statistics, so
+        the checkpoint holds the state after the last finished update."""
+        for k, q in getattr(self, "_stats_before", {}).items():
+            self.stats[k].clear()
+            self.stats[k].extend(q)
+
     def configure_callbacks(self):
-        return [CheckpointOnSigterm()]
+        return [StopOnSignal()]
 
     def configure_optimizers(self):
         p = self.ppo

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from memnav import interrupt
 from memnav.lit.gae import gae
 from memnav.models.agent import AUX_OUTPUTS, ActResult, MemoryAgent
 
@@ -210,6 +211,7 @@ class Collector:
                 h[:, g.cols] = h0
             self._act(buf, 0, g)
         for t in range(steps):
+            interrupt.check()  # a signal: stop here (the workers finish the step in flight)
             for g in self.groups:  # while this group is received and acted for, others render
                 self._receive(buf, t, g)
                 if t + 1 < steps:

@@ -6,12 +6,15 @@ paper), imitation (``ImitationModule``) and stage 2 (``PPOModule``), the last tw
 ``agent.*`` weights. Given the wrong file — garbage, truncated, another kind — the
 loaders say which path, what kind it is and what kind was expected, and which command makes
 one; never torch's advice to load with ``weights_only=False``, which would not help (and
-would run the file's pickled code).
+would run the file's pickled code). Every file is read by ``safe_load``
+(``weights_only=True``): a pickle that would call code is refused, saying so.
 """
 
 from __future__ import annotations
 
 import io
+import pickle
+import re
 import warnings
 from pathlib import Path
 from typing import Any
@@ -32,6 +35,33 @@ MAKES = {
              "--model.bearing.stage1_checkpoint STAGE1.ckpt",
 }
 """The command that makes each kind (its checkpoint paths are printed at the end)."""
+
+
+_GLOBAL = re.compile(r"GLOBAL ([\w.]+)")
+
+
+class RefusedPickle(ValueError):
+    """A file whose pickle would call code (or build a class) to load: never run."""
+
+
+def safe_load(path: str | Path | io.BytesIO, map_location: Any = "cpu", where: str = "") -> Any:
+    """``torch.load(path, weights_only=True)``: tensors and plain types only, so a file from
+    elsewhere cannot run code as it loads. A file that needs more is a ``RefusedPickle``
+    naming ``where`` (default: the path) and what its pickle asked for; any other unreadable
+    file raises what torch raises (callers word it)."""
+    where = where or str(path)
+    with warnings.catch_warnings():  # e.g. the pickle-protocol warning of a foreign file
+        warnings.simplefilter("ignore")
+        try:
+            return torch.load(path, map_location=map_location, weights_only=True)
+        except pickle.UnpicklingError as e:
+            found = _GLOBAL.search(str(e))
+            if found is None:  # garbage or truncated: not a pickle that asks for code
+                raise
+            raise RefusedPickle(
+                f"{where}: refused: its pickle calls {found.group(1)}, which would run code as "
+                "it loads; memnav reads checkpoints as tensors and plain types only; re-save "
+                "its state_dict from a trusted copy") from None
 
 
 def how_to_make(kind: str) -> str:
@@ -70,9 +100,9 @@ def read_checkpoint(path: str | Path, expected: str, label: str = "",
     if p.is_dir():
         raise ValueError(f"{where}: a directory, not a file{tail}")
     try:
-        with warnings.catch_warnings():  # e.g. the pickle-protocol warning of a foreign file
-            warnings.simplefilter("ignore")
-            ckpt = torch.load(p, map_location=map_location, weights_only=True)
+        ckpt = safe_load(p, map_location, where)
+    except RefusedPickle as e:
+        raise RefusedPickle(f"{e}{tail}") from None
     except OSError as e:
         raise ValueError(f"{where}: cannot read it ({e.strerror or e}){tail}") from None
     except Exception as e:  # noqa: BLE001 - whatever torch raises on a file it cannot parse
@@ -115,9 +145,14 @@ def load_net(path: str | Path, cls: type[nn.Module], prefix: str, label: str, ex
     checkpoint (weights under ``prefix``) or a ``save_net`` file. Errors start with
     ``label path:``; ``expected`` says what the file should have been."""
     try:
-        ckpt = torch.load(path, map_location=map_location, weights_only=False)
-    except (OSError, RuntimeError, EOFError) as e:
-        raise ValueError(f"{label} {path}: cannot be read ({e})") from e
+        ckpt = safe_load(path, map_location, f"{label} {path}")
+    except RefusedPickle:
+        raise
+    except OSError as e:
+        raise ValueError(f"{label} {path}: cannot be read ({e.strerror or e})") from None
+    except Exception as e:  # noqa: BLE001 - whatever torch raises on a file it cannot parse
+        raise ValueError(f"{label} {path}: not a readable checkpoint (garbage or truncated: "
+                         f"{type(e).__name__}); expected {expected}") from None
     if not isinstance(ckpt, dict) or "state_dict" not in ckpt or "args" not in ckpt:
         raise ValueError(f"{label} {path}: expected {expected}: keys 'state_dict', 'args')")
     sd = ckpt["state_dict"]

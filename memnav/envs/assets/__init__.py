@@ -6,9 +6,11 @@ A scene file is an MJCF ``.xml``, a mesh (``.glb .gltf .obj .ply .stl``), a mani
 ``.json`` with ``"format": "memnav.scene/1"`` naming a mesh or MJCF file and its options
 (``up_axis``, ``scale``, ``floor_z``), or a Habitat stage config ``*.stage_config.json``
 (``memnav.envs.assets.stage_config``: its ``render_asset``, ``up``, ``front``, ``scale``,
-``units_to_meters``). The file formats (this module, ``mesh_scene``,
-``gltf``, ``furniture_meshes``, ``fingerprint``) import nothing of scene ids, houses, episodes
-or scenes: ``memnav.envs.scene_ids``, ``sources`` and ``generate`` build on them.
+``units_to_meters``). An MJCF must keep its includes and assets inside its own folder unless
+the user allows otherwise (``memnav.envs.assets.mjcf``: ``MEMNAV_ALLOW_OUTSIDE_SCENE=1``).
+The file formats (this module, ``mesh_scene``, ``mjcf``, ``gltf``, ``furniture_meshes``,
+``fingerprint``) import nothing of scene ids, houses, episodes or scenes:
+``memnav.envs.scene_ids``, ``sources`` and ``generate`` build on them.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from pathlib import Path
 import mujoco
 
 from memnav.envs.assets.mesh_scene import MeshSceneConfig, mesh_spec
+from memnav.envs.assets.mjcf import check_inside
 
 MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply", ".stl")
 MANIFEST = "memnav.scene/1"
@@ -77,7 +80,7 @@ def is_asset_file(path: Path) -> bool:
         or is_manifest(path)
 
 
-def _manifest(path: Path) -> LoadedModel:
+def _manifest(path: Path, allow_outside: bool | None) -> LoadedModel:
     d = json.loads(path.read_text())
     target = manifest_target(d, path)
     if target is None:
@@ -92,15 +95,18 @@ def _manifest(path: Path) -> LoadedModel:
         raise ValueError(f"{path}: unknown field(s) {sorted(unknown)}; expected scene, floor_z, "
                          f"description, {sorted(known)}")
     cfg = MeshSceneConfig(**{k: v for k, v in d.items() if k in known})
-    loaded = load_file(target, cfg)
+    loaded = load_file(target, cfg, allow_outside)
     if d.get("floor_z") is not None:
         loaded.floor_z = float(d["floor_z"])
     return loaded
 
 
-def load_file(path: str | Path, mesh_config: MeshSceneConfig | None = None) -> LoadedModel:
+def load_file(path: str | Path, mesh_config: MeshSceneConfig | None = None,
+              allow_outside: bool | None = None) -> LoadedModel:
     """A scene file (mesh, MJCF or manifest; see the module docstring) -> ``LoadedModel``;
-    ``mesh_config`` applies to a mesh. Errors name the file."""
+    ``mesh_config`` applies to a mesh. An MJCF whose includes or assets lie outside its
+    folder is refused unless ``allow_outside`` (None: ``MEMNAV_ALLOW_OUTSIDE_SCENE``, see
+    ``memnav.envs.assets.mjcf``). Errors name the file."""
     source, path = str(path), Path(path)
     suffix = path.suffix.lower()
     if suffix in MESH_SUFFIXES:
@@ -109,6 +115,7 @@ def load_file(path: str | Path, mesh_config: MeshSceneConfig | None = None) -> L
     if suffix == ".xml":
         if not path.exists():
             raise ValueError(f"{path}: no such MJCF file")
+        check_inside(path, allow_outside)
         try:
             model = mujoco.MjModel.from_xml_path(str(path))
         except ValueError as e:
@@ -118,8 +125,8 @@ def load_file(path: str | Path, mesh_config: MeshSceneConfig | None = None) -> L
         from memnav.envs.assets.stage_config import read_stage_config
 
         target, cfg = read_stage_config(path)
-        return load_file(target, cfg)
+        return load_file(target, cfg, allow_outside)
     if is_manifest(path):
-        return _manifest(path)
+        return _manifest(path, allow_outside)
     raise ValueError(f"{path}: not a scene file: expected a mesh ({' '.join(MESH_SUFFIXES)}), "
                      f"an MJCF .xml or a {MANIFEST} manifest .json")

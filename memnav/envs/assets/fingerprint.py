@@ -2,21 +2,20 @@
 
 A cache keyed by the scene id alone (random walks) would serve an edited house, a replaced
 scan or a re-textured mesh stale. ``scene_files`` follows what loading follows: a manifest's
-scene, a HouseSpec's mesh furniture, an MJCF's ``file*=`` assets and ``<include>``s, an
-OBJ's material libraries and their texture maps, a glTF's buffers and images.
+scene, a HouseSpec's mesh furniture, an MJCF's ``file*=`` assets and ``<include>``s (every
+place MuJoCo may look for each: ``memnav.envs.assets.mjcf``), an OBJ's material libraries
+and their texture maps, a glTF's buffers and images.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import re
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from memnav.envs.assets import manifest_target
+from memnav.envs.assets.mjcf import mjcf_refs
 
-_MJCF_DIRS = {"mesh": "meshdir", "hfield": "meshdir", "skin": "meshdir", "texture": "texturedir"}
 READING_VERSION = "2"
 """How memnav reads scene files; bumped when that changes what a file becomes (2: stage
 configs, up axes judged by what hangs below the floor, open scenes), so caches keyed by a
@@ -56,7 +55,7 @@ def _follow(path: Path, seen: dict[Path, Path]) -> None:
     if suffix == ".json":
         refs = _json_refs(path)
     elif suffix == ".xml":
-        refs = _mjcf_refs(path)
+        refs = [p for ref in mjcf_refs(path) for p in ref.paths]  # where MuJoCo may look
     elif suffix in (".obj", ".mtl"):  # mtllib in OBJ; map_Kd, map_Bump, ... in MTL
         key = "mtllib" if suffix == ".obj" else "map_"
         for line in path.read_text(errors="replace").splitlines():
@@ -89,30 +88,4 @@ def _json_refs(path: Path) -> list[Path]:
         mesh = f.get("mesh") if isinstance(f, dict) else None
         if isinstance(mesh, dict) and isinstance(mesh.get("path"), str) and mesh["path"]:
             refs.append(path.parent / mesh["path"])  # absolute paths stay absolute
-    return refs
-
-
-def _mjcf_refs(path: Path, base: Path | None = None, dirs: dict | None = None) -> list[Path]:
-    """Files an MJCF names, resolved as MuJoCo does: relative to the main model's directory
-    (``base``) and its compiler's meshdir/texturedir/assetdir, which includes inherit."""
-    base = base or path.parent
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError:  # MuJoCo's parser is laxer (e.g. "--" inside comments)
-        text = path.read_text(errors="replace")
-        return [base / f for f in re.findall(r'\bfile\w*\s*=\s*"([^"]+)"', text)]
-    compiler = root.find("compiler")
-    dirs = dict(dirs or {}, **({} if compiler is None else compiler.attrib))
-    refs = []
-    for el in root.iter():
-        for attr, value in el.attrib.items():
-            if not attr.startswith("file"):  # file, fileright, fileleft, ... (cube faces)
-                continue
-            if el.tag == "include":
-                refs.append(base / value)
-                if (base / value).is_file():
-                    refs += _mjcf_refs(base / value, base, dirs)
-            else:
-                sub = dirs.get(_MJCF_DIRS.get(el.tag, ""), "") or dirs.get("assetdir", "")
-                refs.append(base / sub / value)
     return refs

@@ -10,11 +10,13 @@ from this geometry like any other scene; ``floor_z`` (the lowest large upward-fa
 sets its height band.
 
 Bad input is named: a file trimesh cannot read, glTF compression it cannot decode
-(``memnav.envs.assets.gltf``: required Draco/meshopt refused, Basis textures warned), a scene with
-no triangles, a mesh above
+(``memnav.envs.assets.gltf``: required Draco/meshopt refused, Basis textures warned), vertices
+that are not finite (NaN/inf: dropped with the faces using them, warned with how many; no
+triangles left is an error), a scene with no triangles, a mesh above
 ``max_faces`` (decimated when ``decimate`` and a simplifier is installed, else refused), a
 missing texture (warned: the base colour is used), no plausible floor for the chosen up axis
-(an error suggesting the axis whose floor is plausible; with 'auto', a warning and that axis).
+(``_plausible``: enough faces up, not standing on a wall, nothing hanging below the floor; an
+error suggesting the axis whose floor is plausible; with 'auto', a warning and that axis).
 """
 
 from __future__ import annotations
@@ -69,8 +71,10 @@ class MeshSceneConfig:
     """A plausible floor: at least this fraction of the surface area faces up."""
     check_up_axis: bool = True
     """Also refuse scenes taller than their narrower horizontal side (a y-up scan read as
-    z-up stands on a wall) or with more than 1 % of their surface over 0.3 m below the floor
-    (a stage read upside down); turn off for towers, stairwells and split levels."""
+    z-up stands on a wall) or with things hanging below the floor (over 1 % of the surface
+    more than 0.3 m below it, mostly not facing up: a stage read upside down; lower ground
+    facing up is terrain or a lower level, and allowed); turn off for towers and
+    stairwells."""
 
     def __post_init__(self):
         if self.up_axis != "auto":
@@ -220,13 +224,36 @@ def _visual(geom: trimesh.Trimesh, name: str, path: Path, cfg: MeshSceneConfig):
     return image, rgba, uv
 
 
-def _parts(path: Path, cfg: MeshSceneConfig) -> list[_Part]:
-    if path.suffix.lower() in (".glb", ".gltf"):
+def _load_finite(path: Path) -> tuple[trimesh.Scene, int]:
+    """The file as a trimesh scene without the vertices that are not finite (NaN/inf) and
+    the faces using them, and how many faces that dropped, warned (trimesh's processing
+    drops them silently; glTF is not processed, and MuJoCo would refuse the whole file)."""
+    gltf = path.suffix.lower() in (".glb", ".gltf")
+    if gltf:
         check_extensions(path)
     try:
-        scene = trimesh.load(str(path), force="scene")
+        scene = trimesh.load(str(path), force="scene", process=False)
     except Exception as e:  # trimesh raises many types for broken files
         raise ValueError(f"{path}: cannot read as a mesh scene ({type(e).__name__}: {e})") from e
+    vertices = faces = 0
+    for geom in scene.geometry.values():
+        if not isinstance(geom, trimesh.Trimesh):
+            continue
+        bad = ~np.isfinite(geom.vertices).all(axis=1)
+        if bad.any():
+            vertices += int(bad.sum())
+            faces += int(bad[geom.faces].any(axis=1).sum()) if len(geom.faces) else 0
+            geom.remove_infinite_values()
+        if not gltf:
+            geom.process()  # as trimesh.load does by default: merge duplicate vertices
+    if vertices:
+        log.warning("%s: dropped %d vertices that are not finite (NaN/inf) and the %d faces "
+                    "using them", path, vertices, faces)
+    return scene, faces
+
+
+def _parts(path: Path, cfg: MeshSceneConfig) -> list[_Part]:
+    scene, dropped = _load_finite(path)
     T = trimesh.transformations.translation_matrix(cfg.offset) @ up_rotation(
         _read_up(path, cfg), cfg.front_axis) @ np.diag([*cfg.scale3, 1.0])
     pieces: dict[str, list[trimesh.Trimesh]] = {}
@@ -238,6 +265,11 @@ def _parts(path: Path, cfg: MeshSceneConfig) -> list[_Part]:
             continue
         mesh = geom.copy()
         mesh.apply_transform(T @ transform)
+        if not np.isfinite(mesh.vertices).all():  # a NaN node transform, or an overflow
+            log.warning("%s: node %r: dropped its %d faces, placed at coordinates that are not "
+                        "finite (NaN/inf)", path, node, len(mesh.faces))
+            dropped += len(mesh.faces)
+            continue
         plain = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
         if isinstance(geom.visual, trimesh.visual.ColorVisuals):
             for key, piece, rgba in _colour_pieces(plain, geom.visual, cfg):
@@ -254,7 +286,9 @@ def _parts(path: Path, cfg: MeshSceneConfig) -> list[_Part]:
         pieces.setdefault(key, []).append(plain)
         looks.setdefault(key, (image, rgba))
     if not pieces:
-        raise ValueError(f"{path}: no triangles found")
+        raise ValueError(f"{path}: no triangles found" if not dropped else f"{path}: no "
+                         f"triangles left: all {dropped} faces use vertices that are not finite "
+                         "(NaN/inf)")
     return [_Part(k, trimesh.util.concatenate(v) if len(v) > 1 else v[0], *looks[k])
             for k, v in pieces.items()]
 
@@ -319,17 +353,23 @@ def _plausible(mesh: trimesh.Trimesh, cfg: MeshSceneConfig) -> bool:
     if _floor_fraction(mesh) < cfg.min_floor_fraction:
         return False
     ext = mesh.extents
-    return not (cfg.check_up_axis and (ext[2] > min(ext[0], ext[1]) or _below_floor(mesh) >= 0.01))
+    return not (cfg.check_up_axis and (ext[2] > min(ext[0], ext[1]) or _hangs(mesh)))
 
 
-def _below_floor(mesh: trimesh.Trimesh) -> float:
-    """Share of the area more than 0.3 m below the floor (``floor_height``): ~0 for an
-    upright scene (the floor is its lowest large upward surface), and the furniture's share
-    for a stage read upside down (a slab's underside faces up too, above it all)."""
-    if not _facing_up(mesh).any():
-        return 0.0
+def _hangs(mesh: trimesh.Trimesh) -> bool:
+    """Whether things hang below the floor (``floor_height``): over 1 % of the area lies
+    more than 0.3 m below it and does not face up, and outweighs what there does face up.
+    Read upside down, a stage's furniture hangs under its slab's underside showing its
+    sides and (turned) tops (a box faces down as much as up, and sideways besides); the
+    low ground of uneven terrain, a sunken floor or a lower level faces up (its banks and
+    risers are the lesser part)."""
+    up = _facing_up(mesh)
+    if not up.any():
+        return False
     low = mesh.triangles_center[:, 2] < floor_height(mesh) - 0.3
-    return float(mesh.area_faces[low].sum() / max(mesh.area, 1e-12))
+    area = mesh.area_faces
+    hanging, ground = area[low & ~up].sum(), area[low & up].sum()
+    return bool(hanging >= 0.01 * max(mesh.area, 1e-12) and hanging > ground)
 
 
 def _read_up(path: Path, cfg: MeshSceneConfig) -> str:
