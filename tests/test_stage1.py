@@ -116,49 +116,42 @@ def test_cpu_config_matches_the_embedded_default():
         DEFAULT_CONFIG.read_text())
 
 
-def test_main_job_pipeline_reduced(tmp_path):
-    """Stage 1 -> goal bearing (the main job's optional stage, on here) -> imitation -> PPO
-    fine-tuning -> held-out check, each cut to seconds: the stages hand their checkpoints
-    on, the imitation stage reuses the bearing stage's expert collection, and the final
-    summary has the check's fields."""
-    code = f"""
-import json, sys
-from memnav.lit.cli import pipeline
-runs = {str(tmp_path)!r}
-pipeline(
-    ["--data.train_scenes", "1", "--data.val_scenes", "1", "--data.steps", "80",
-     "--data.pairs", "40", "--data.size", "32", "--data.batch_size", "16",
-     "--trainer.max_epochs", "1", "--trainer.limit_train_batches", "2", "--pictures.n_points", "40",
-     "--pictures.references", "2", "--data.cache_dir", runs + "/cache",
-     "--trainer.logger.init_args.save_dir", runs],
-    ["--model.imitation.episodes", "4", "--model.imitation.dagger_episodes", "2",
-     "--model.imitation.epochs_per_round", "1", "--model.imitation.collect_workers", "2",
-     "--model.imitation.data_root", runs + "/expert", "--model.model.size", "32",
-     "--model.model.hidden", "32", "--model.task.train_scenes", "1",
-     "--model.task.max_steps", "20", "--trainer.logger.init_args.save_dir", runs],
-    ["--trainer.max_steps", "2", "--model.ppo.num_envs", "2", "--model.ppo.rollout_steps", "8",
-     "--model.ppo.critic_warmup_updates", "1", "--model.ppo.actor_warmup_updates", "1",
-     "--model.model.size", "32", "--model.model.hidden", "32", "--model.task.train_scenes", "1",
-     "--trainer.logger.init_args.save_dir", runs],
-    heldout=dict(scenes=1, episodes_per_scene=2, max_steps=10),
-    bearing=["--model.bearing.episodes", "4", "--model.bearing.collect_workers", "2",
-     "--model.bearing.data_root", runs + "/expert", "--model.bearing.size", "32",
-     "--model.bearing.steps_per_epoch", "2", "--model.bearing.batch_size", "4",
-     "--model.bearing.val_scenes", "1", "--model.bearing.val_episodes_per_scene", "2",
-     "--model.bearing.val_frames", "10", "--model.task.train_scenes", "1",
-     "--model.task.max_steps", "20", "--trainer.max_epochs", "1",
-     "--trainer.logger.init_args.save_dir", runs])
-"""
+def test_main_job_recipe_reduced(tmp_path):
+    """The main job's recipe (``configs/recipes/main.yaml``: stage 1 -> imitation -> PPO
+    fine-tuning -> held-out check), each stage cut to seconds by a recipe extending it: the
+    stages hand their checkpoints on and the run record's summary has the check's fields."""
+    import yaml
+
+    recipe = tmp_path / "main_tiny.yaml"
+    out = tmp_path / "out"
+    recipe.write_text(yaml.safe_dump({"defaults": ["main"], "stages": {
+        "stage1": {"overrides": {
+            "data.train_scenes": 1, "data.val_scenes": 1, "data.steps": 80, "data.pairs": 40,
+            "data.size": 32, "data.batch_size": 16, "trainer.max_epochs": 1,
+            "trainer.limit_train_batches": 2, "pictures.n_points": 40, "pictures.references": 2,
+            "data.cache_dir": str(tmp_path / "cache")}},
+        "imitation": {"overrides": {
+            "model.imitation.episodes": 4, "model.imitation.dagger_episodes": 2,
+            "model.imitation.epochs_per_round": 1, "model.imitation.collect_workers": 2,
+            "model.imitation.data_root": "${out}/expert", "model.model.size": 32,
+            "model.model.hidden": 32, "model.task.train_scenes": 1, "model.task.max_steps": 20}},
+        "finetune": {"overrides": {
+            "trainer.max_steps": 2, "model.ppo.num_envs": 2, "model.ppo.rollout_steps": 8,
+            "model.ppo.critic_warmup_updates": 1, "model.ppo.actor_warmup_updates": 1,
+            "model.model.size": 32, "model.model.hidden": 32, "model.task.train_scenes": 1}},
+        "check": {"protocol": str(tmp_path / "check.yaml")}}}))
+    (tmp_path / "check.yaml").write_text(yaml.safe_dump(
+        {"split": "test", "scenes": 1, "episodes_per_scene": 2, "difficulties": ["easy"],
+         "max_steps": 10}))
+    code = ("from memnav.recipes.main_job import main_job; "
+            f"main_job({str(recipe)!r}, {str(out)!r}, echo=False)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=600, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "stage 2 (PPO fine-tuning)" in proc.stdout and "held-out check" in proc.stdout
-    assert "4 resumed from disk" in proc.stdout  # round 0: the bearing stage's collection
-    il = json.loads((tmp_path / "il_ep_memory_cpu" / "version_0" / "summary.json").read_text())
-    assert [p["round"] for p in il["imitation_curve"]] == [0, 1]
-    summary = json.loads((tmp_path / "ppo_ep_memory_cpu" / "version_0" / "summary.json").read_text())
-    for key in ("env_steps_per_s", "train_success", "learning_curve_png", "heldout_success",
-                "heldout_success_ci", "blind_success", "blind_success_ci", "heldout_episodes"):
+    assert "held-out check" in proc.stdout and "finetune (ran)" in proc.stdout
+    summary = json.loads((out / "main_tiny" / "seed0" / "summary.json").read_text())
+    for key in ("heldout_success", "heldout_success_ci", "blind_success", "blind_success_ci",
+                "heldout_episodes"):
         assert key in summary, key
     assert summary["heldout_episodes"] == 2
     lo, hi = summary["heldout_success_ci"]
@@ -166,7 +159,16 @@ pipeline(
     # a success came within the success distance and stopped
     assert summary["heldout_success"] <= summary["heldout_reached"] <= 1
     assert summary["heldout_success"] <= summary["heldout_stopped"] <= 1
-    config = (tmp_path / "ppo_ep_memory_cpu" / "version_0" / "config.yaml").read_text()
-    assert "reachability_cpu/version_0/checkpoints/best" in config
-    assert "il_ep_memory_cpu/version_0/checkpoints/last.ckpt" in config
-    assert "bearing_cpu/version_0/checkpoints/best" in config
+    stages = summary["stages"]
+    assert summary["checkpoint"] == stages["finetune"]["last"]
+    il = json.loads((Path(stages["imitation"]["dir"]) / "attempt0" / "summary.json").read_text())
+    assert [p["round"] for p in il["imitation_curve"]] == [0, 1]
+    ft = json.loads((Path(stages["finetune"]["dir"]) / "attempt0" / "summary.json").read_text())
+    for key in ("env_steps_per_s", "train_success", "learning_curve_png"):
+        assert key in ft, key
+    config = (Path(stages["finetune"]["dir"]) / "config.yaml").read_text()
+    assert stages["stage1"]["best"] in config and stages["imitation"]["last"] in config
+    # again: every stage is reused
+    again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           timeout=300, cwd=ROOT)
+    assert again.returncode == 0 and again.stdout.count("(cached)") == 4, again.stdout[-2000:]

@@ -4,7 +4,7 @@
 # DDP each rank collects and trains on its own share, as the imitation stage does.
 #   python -m memnav.lit fit --config configs/bearing/paper.yaml --config configs/trainer/ddp.yaml \
 #     --model.bearing.stage1_checkpoint STAGE1.ckpt
-# then RECIPE=bearing scripts/paper_slurm.sh (the clones read --model.model.bearing_checkpoint).
+# or the whole recipe: python -m memnav.recipes run rl_baseline_paper --backend slurm.
 seed_everything: 0
 trainer:
   accelerator: gpu

@@ -7,8 +7,8 @@
 #   python -m memnav.lit fit --config configs/il/cpu.yaml --config configs/ppo/variants/rl_baseline.yaml \
 #     --config configs/il/bearing_cpu.yaml --model.model.bearing_checkpoint BEARING_BEST.ckpt \
 #     --model.model.reachability_checkpoint STAGE1.ckpt --model.model.encoder_checkpoint STAGE1.ckpt
-# then configs/il/finetune_bearing_cpu.yaml (14 min of PPO). `RECIPE=bearing
-# scripts/cpu_experiments.sh STAGE1.ckpt 14` runs all of it for the four variants. Measured on a
+# then configs/il/finetune_bearing_cpu.yaml (14 min of PPO). `python -m
+# memnav.recipes run rl_baseline_cpu` (and the other *_cpu recipes) runs all of it. Measured on a
 # 2-core VM (57 env steps/s in `python -m memnav.bench env`): collection 16 min, the bearing
 # stage 10 min, this stage 24 min (its DAgger rounds 11 min), PPO 14 min; see docs/imitation.md
 # for its val and test success. The seventh session's 10,000-episode version is these options

@@ -9,7 +9,7 @@
 # and no cost 56.2 / 15.6 / 0 %. On the 400 test episodes (fifteenth session) the cost of 0.5
 # scores easy 51.0 %, medium 21.2 %, hard 9.4 %; the cost of 1 43.3 / 32.7 / 5.2 % (both
 # 27.6 % on easy + medium + hard). The failures move from stopping short to the step limit.
-#   RECIPE=bearing FINETUNE=hard scripts/cpu_experiments.sh STAGE1.ckpt 14
+#   python -m memnav.recipes run rl_baseline_cpu   (its finetune stage)
 model:
   init_args:
     task:

@@ -39,7 +39,7 @@ import json
 import sys
 from pathlib import Path
 
-from memnav.atomic import write_bytes_atomic, write_json_atomic
+from memnav.atomic import write_json_atomic
 from memnav.cli_errors import one_line_errors
 
 BASELINES = ("random", "forward", "oracle", "sptm")
@@ -234,9 +234,9 @@ def pool(args) -> Path:
             if "trajectory" in e:  # what `failures` reads of it
                 row["closest_approach"] = closest_approach(e)
             rows.append(row)
-    head = json.dumps({"split": split, "method": method})[:-1]
-    text = head + ', "episodes": [\n' + ",\n".join(json.dumps(r) for r in rows) + "\n]}\n"
-    out = write_bytes_atomic(args.out, text.encode())  # one episode per line: diffs stay small
+    from memnav.eval.episodes_file import write_episodes
+
+    out = write_episodes(args.out, {"split": split, "method": method}, rows)
     print(f"{out}: {len(rows)} episodes of {len(args.episodes)} file(s)")
     return out
 
@@ -274,6 +274,20 @@ def video(args) -> None:
     finally:
         env.close()
     print(f"{args.out}: {len(rec.frames)} frames, success {row['success']}, SPL {row['spl']:.2f}")
+
+
+def heldout(args) -> dict:
+    from memnav.eval.heldout import describe, heldout_check
+    from memnav.eval.protocol import load_protocol
+    from memnav.models.agent import MemoryAgent
+
+    p = load_protocol(args.protocol)
+    check = heldout_check(MemoryAgent.from_checkpoint(args.ckpt), p.scenes, p.episodes_per_scene,
+                          p.difficulties, p.max_steps, p.seed, p.split, greedy=not args.sample)
+    check.update(checkpoint=str(args.ckpt), protocol=p.name)
+    write_json_atomic(Path(args.out), check)
+    print(describe(check))
+    return check
 
 
 def blind(args) -> list[dict]:
@@ -451,6 +465,11 @@ def main(argv: list[str] | None = None) -> None:
     bl = sub.add_parser("blind", help="best blind walkers on the same episodes")
     _env_args(bl)
     bl.add_argument("--out", default="runs/eval/blind.json")
+    h = sub.add_parser("heldout", help="a policy against the best blind walker (the main job's check)")
+    h.add_argument("--ckpt", required=True, help="a stage-2 (PPO or imitation) checkpoint")
+    h.add_argument("--protocol", required=True, help="a name in configs/eval/ or a path")
+    h.add_argument("--sample", action="store_true", help="sample actions instead of argmax")
+    h.add_argument("--out", required=True, help="the check's JSON")
     c = sub.add_parser("curve", help="a PPO run's learning curve against reference levels")
     c.add_argument("--metrics", required=True, nargs="+", metavar="[NAME=]PATH",
                    help="runs' metrics.csv (CSVLogger); NAME= labels each curve, and the "
@@ -504,12 +523,12 @@ def main(argv: list[str] | None = None) -> None:
     gl.select_backend()
     commands = {"baselines": baselines, "table": table, "failures": failures,
                 "paired": paired, "pictures": pictures, "video": video,
-                "blind": blind, "curve": curve, "oracle": oracle, "stop-rule": stop_rule}
+                "blind": blind, "heldout": heldout, "curve": curve, "oracle": oracle, "stop-rule": stop_rule}
     commands[args.which](args)
 
 
 FILE_OUTPUTS = {"table": ("out",), "failures": ("out",), "paired": ("out",), "pool": ("out",),
-                "video": ("out",), "blind": ("out",), "curve": ("out",),
+                "video": ("out",), "blind": ("out",), "heldout": ("out",), "curve": ("out",),
                 "stop-rule": ("out", "json"), "oracle": ("json",)}
 """Each command's options that name a file to write (the others' ``--out`` is a folder)."""
 

@@ -5,8 +5,8 @@ episodes' own difficulty out of the comparison: only the *discordant* episodes (
 succeeds, the other fails) carry evidence, and McNemar's exact test asks whether they split
 more unevenly than a fair coin would. Runs come per training seed (``memnav.eval paired``:
 ``METHOD@SEED=PATH``, a seed's test shards pooled); seed ``k`` of one method is paired with
-seed ``k`` of the other (``scripts/cpu_experiments.sh`` gives both the same stage 1 and
-bearing network per seed). The row over all seeds sums the seeds' counts; its test treats
+seed ``k`` of the other (the recipes, ``configs/recipes/``, give both the same stage 1
+and bearing network). The row over all seeds sums the seeds' counts; its test treats
 the seeds' repeats of one episode as independent pairs.
 """
 

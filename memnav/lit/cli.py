@@ -4,9 +4,9 @@ Configs pick the module by ``class_path`` (``memnav.lit.reachability.Reachabilit
 with ``ReachabilityData`` for stage 1, ``memnav.lit.imitation.ImitationModule`` and
 ``memnav.lit.ppo.PPOModule`` for stage 2, and ``memnav.lit.bearing.BearingModule`` for the
 goal-bearing network, which build their own environments). ``fit`` with no arguments runs
-the main job (``pipeline``): stage 1 (``memnav/lit/default.yaml``), the imitation stage
-(``default_il.yaml``), PPO fine-tuning (``default_ppo.yaml``) and the held-out check;
-``fit`` with overrides but no ``--config`` runs stage 1's default with them.
+the main job, recipe ``main`` (``configs/recipes/main.yaml``, ``memnav.recipes.main_job``):
+stage 1 (``memnav/lit/default.yaml``), the imitation stage (``default_il.yaml``), PPO
+fine-tuning (``default_ppo.yaml``) and the held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them.
 Configs compose: ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
 
 A bad input — an unknown or mistyped option, a missing or wrong checkpoint, a value a
@@ -16,7 +16,6 @@ module refuses — ends in one ``error:`` line naming the flag (``memnav.cli_err
 
 from __future__ import annotations
 
-import json
 import re
 import signal
 import sys
@@ -30,7 +29,6 @@ from lightning.pytorch.cli import LightningCLI
 from lightning.pytorch.utilities.exceptions import SIGTERMException
 
 from memnav import interrupt
-from memnav.atomic import write_json_atomic
 from memnav.cli_errors import one_line, one_line_errors
 from memnav.lit.callbacks import (LearningCurve, ReachabilityPictures, RunSummary,
                                   StopOnSignal, run_dir)
@@ -40,9 +38,6 @@ from memnav.lit.run_lock import RunLock
 from memnav.models.checkpoints import read_checkpoint
 
 DEFAULT_CONFIG = Path(__file__).with_name("default.yaml")
-MAIN_JOB_STAGE1 = ("--trainer.max_epochs", "2")
-"""The main job's stage 1 is the CPU default cut to 2 epochs (val acc ~0.73 instead of ~0.77),
-which leaves the 20-minute job room for imitation, fine-tuning and the held-out check."""
 DEFAULT_BEARING_CONFIG = Path(__file__).with_name("default_bearing.yaml")
 DEFAULT_IL_CONFIG = Path(__file__).with_name("default_il.yaml")
 DEFAULT_PPO_CONFIG = Path(__file__).with_name("default_ppo.yaml")
@@ -267,54 +262,6 @@ class MemnavCLI(LightningCLI):
         parser.set_defaults({"checkpoint.save_last": True})
 
 
-def pipeline(stage1: list[str] = (), imitation: list[str] = (), stage2: list[str] = (),
-             heldout: dict | None = None, bearing: list[str] | None = None
-             ) -> tuple[MemnavCLI, MemnavCLI | None, MemnavCLI, MemnavCLI]:
-    """The main job at CPU scale: stage 1 (embedded default, ``MAIN_JOB_STAGE1``) trains the
-    reachability network; the imitation stage (not in the paper) clones the shortest-path
-    expert with DAgger into the episodic-memory policy, reading stage 1's best network; PPO
-    fine-tunes it (stage 2); then the held-out check (``memnav.eval.heldout``) scores it
-    against the best blind walker on test-split episodes and adds the result to stage 2's
-    ``summary.json``.
-
-    With ``bearing`` (a list of overrides, ``[]`` for none) the goal-bearing stage (not in the
-    paper, ``default_bearing.yaml``) runs after stage 1: it collects the imitation stage's
-    expert episodes and trains, from stage 1's per-view CNN, a network that says where the
-    goal lies, which the imitation and fine-tuning stages then read (its best checkpoint).
-    The main job leaves it out: at this budget it does not yet pay (docs/imitation.md,
-    eighth session). ``stage1``/``imitation``/``stage2`` are extra command-line overrides for
-    each stage, ``heldout`` arguments of ``heldout_check``."""
-    from memnav.eval.heldout import describe, heldout_check
-    from memnav.models.agent import MemoryAgent
-
-    first = main(["fit", "--config", str(DEFAULT_CONFIG), *MAIN_JOB_STAGE1, *stage1])
-    best = first.trainer.checkpoint_callback.best_model_path
-    reach = ["--model.model.reachability_checkpoint", best,
-             "--model.model.encoder_checkpoint", best]
-    goal = None
-    if bearing is not None:
-        goal = main(["fit", "--config", str(DEFAULT_BEARING_CONFIG),
-                     "--model.bearing.stage1_checkpoint", best, *bearing])
-        reach += ["--model.model.bearing_checkpoint",
-                  goal.trainer.checkpoint_callback.best_model_path]
-    il = main(["fit", "--config", str(DEFAULT_IL_CONFIG), *reach, *imitation])
-    il_ckpt = il.trainer.checkpoint_callback.last_model_path
-    second = main(["fit", "--config", str(DEFAULT_PPO_CONFIG), *reach,
-                   "--model.init_checkpoint", il_ckpt, *stage2])
-    final = second.trainer.checkpoint_callback.last_model_path
-    check = heldout_check(MemoryAgent.from_checkpoint(final), **(heldout or {}))
-    check["checkpoint"] = final
-    summary_path = run_dir(second.trainer) / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-    write_json_atomic(summary_path, {**summary, **check})
-    print(f"\nstage 1 (reachability): {run_dir(first.trainer)}\n"
-          + (f"goal bearing: {run_dir(goal.trainer)}\n" if goal is not None else "") +
-          f"imitation (episodic memory, BC + DAgger): {run_dir(il.trainer)}\n"
-          f"stage 2 (PPO fine-tuning): {run_dir(second.trainer)}\n{describe(check)}\n"
-          f"  summary: {summary_path}")
-    return first, goal, il, second
-
-
 def config_files(argv: list[str]) -> list[str]:
     """The ``--config`` files of a command line, in order."""
     out = []
@@ -353,8 +300,10 @@ def main(args: list[str] | None = None) -> MemnavCLI:
     """The CLI on ``args`` (default ``sys.argv[1:]``); a bad input exits with one ``error:``
     line (``memnav.cli_errors``)."""
     argv = list(sys.argv[1:] if args is None else args)
-    if argv == ["fit"]:  # no arguments at all: the embedded main job
-        return pipeline()[-1]
+    if argv == ["fit"]:  # no arguments at all: the main job, recipe `main`
+        from memnav.recipes.main_job import main_job
+
+        return main_job()
     if argv[:1] == ["fit"] and not any(a == "--config" or a.startswith("--config=") for a in argv):
         argv = ["fit", "--config", str(DEFAULT_CONFIG)] + argv[1:]  # stage 1's default + overrides
     for path in config_files(argv):

@@ -22,6 +22,7 @@ from torch import nn
 
 from memnav.models.augment import PanoramaAugment
 from memnav.models.bearing import BearingNet, load_bearing_net
+from memnav.models.goal_perception import view_from_args
 from memnav.models.checkpoints import (IMITATION, STAGE1, STAGE2, kind_of, read_checkpoint,
                                        require_kind)
 from memnav.models.encoder import PanoramaEncoder, check_view_size
@@ -240,9 +241,11 @@ class MemoryAgent(nn.Module):
         if config.needs_reachability and extra.get("reachability_net"):
             reach = ReachabilityNet(**extra["reachability_net"])
         if config.bearing_checkpoint and extra.get("bearing_net"):
-            bearing = BearingNet(**extra["bearing_net"])
+            args = extra["bearing_net"]
+            bearing = view_from_args(args, "bearing") or BearingNet(**args)
         if config.near_goal_checkpoint and extra.get("near_goal_net"):
-            near = NearGoalNet(**extra["near_goal_net"])
+            args = extra["near_goal_net"]
+            near = view_from_args(args, "near") or NearGoalNet(**args)
         agent = cls(config, reach, encoder_norm=extra.get("encoder_norm"), bearing=bearing,
                     near=near)
         agent.load_state_dict(weights)

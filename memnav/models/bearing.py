@@ -78,7 +78,13 @@ def save_bearing_net(net: BearingNet, path: str | Path, **info) -> None:
 
 def load_bearing_net(path: str | Path, map_location="cpu") -> BearingNet:
     """The network a goal-bearing stage checkpoint (``bearing.*`` weights) or a
-    ``save_bearing_net`` file holds, frozen, in eval mode."""
+    ``save_bearing_net`` file holds, frozen, in eval mode; a goal-perception checkpoint
+    gives its bearing (``memnav.models.goal_perception.BearingView``)."""
+    from memnav.models.goal_perception import perception_view
+
+    view = perception_view(path, "bearing", map_location)
+    if view is not None:
+        return view
     return load_net(path, BearingNet, PREFIX, "bearing_checkpoint",
                     "a goal-bearing network (a checkpoint of `python -m memnav.lit fit "
                     "--config configs/bearing/cpu.yaml`, or a scripts/probe_goal_bearing.py "

@@ -26,6 +26,7 @@ STAGE1 = "a stage-1 (reachability) checkpoint"
 IMITATION = "an imitation checkpoint"
 STAGE2 = "a stage-2 (PPO) checkpoint"
 BEARING = "a goal-bearing checkpoint"
+PERCEPTION = "a goal-perception checkpoint"
 MAKES = {
     STAGE1: "python -m memnav.lit fit --config configs/reachability_cpu.yaml",
     IMITATION: "python -m memnav.lit fit --config configs/il/cpu.yaml "
@@ -33,6 +34,8 @@ MAKES = {
     STAGE2: "python -m memnav.lit fit --config configs/ppo/cpu.yaml",
     BEARING: "python -m memnav.lit fit --config configs/bearing/cpu.yaml "
              "--model.bearing.stage1_checkpoint STAGE1.ckpt",
+    PERCEPTION: "python -m memnav.lit fit --config configs/perception/cpu.yaml "
+                "--model.perception.stage1_checkpoint STAGE1.ckpt",
 }
 """The command that makes each kind (its checkpoint paths are printed at the end)."""
 
@@ -81,6 +84,8 @@ def kind_of(ckpt: Any) -> str | None:
         return STAGE1
     if any(k.startswith("bearing.") for k in sd):
         return BEARING
+    if any(k.startswith("perception.") for k in sd):
+        return PERCEPTION
     return None
 
 

@@ -56,7 +56,13 @@ def save_near_goal_net(net: NearGoalNet, path: str | Path, **info) -> None:
 
 def load_near_goal_net(path: str | Path, map_location="cpu") -> NearGoalNet:
     """The network a near-goal stage checkpoint (``net.*`` weights) or a
-    ``save_near_goal_net`` file holds, frozen, in eval mode."""
+    ``save_near_goal_net`` file holds, frozen, in eval mode; a goal-perception checkpoint
+    gives its near-goal answer (``memnav.models.goal_perception.NearView``)."""
+    from memnav.models.goal_perception import perception_view
+
+    view = perception_view(path, "near", map_location)
+    if view is not None:
+        return view
     net, ckpt = load_net(path, NearGoalNet, PREFIX, "near-goal checkpoint",
                          "a near-goal detector (a checkpoint of `python -m memnav.lit fit "
                          "--config configs/near_goal/cpu.yaml`", map_location)

@@ -1,0 +1,7 @@
+# The paper's variant, "+ episodic memory" on top of data augmentation, at CPU scale through
+# the RL baseline's recipe (rl_baseline_cpu.yaml): configs/ppo/variants/ep_memory.yaml with
+# augmentation kept in the clone and the fine-tuning.
+defaults: [rl_baseline_cpu]
+description: + episodic memory with augmentation (the paper's variant), near-goal input (CPU; imitation, goal bearing, near-goal detector, hard fine-tuning)
+vars: {variant: ep_memory, augment: true}
+seeds: [0]
