@@ -161,6 +161,9 @@ def test_main_job_recipe_reduced(tmp_path):
     assert summary["heldout_success"] <= summary["heldout_stopped"] <= 1
     stages = summary["stages"]
     assert summary["checkpoint"] == stages["finetune"]["last"]
+    for name in ("trajectories", "panoramas"):  # the pictures, and where they are said to be
+        picture = Path(summary["heldout_pictures"][name])
+        assert picture.stat().st_size > 1000 and str(picture) in proc.stdout
     il = json.loads((Path(stages["imitation"]["dir"]) / "attempt0" / "summary.json").read_text())
     assert [p["round"] for p in il["imitation_curve"]] == [0, 1]
     ft = json.loads((Path(stages["finetune"]["dir"]) / "attempt0" / "summary.json").read_text())

@@ -283,7 +283,8 @@ def heldout(args) -> dict:
 
     p = load_protocol(args.protocol)
     check = heldout_check(MemoryAgent.from_checkpoint(args.ckpt), p.scenes, p.episodes_per_scene,
-                          p.difficulties, p.max_steps, p.seed, p.split, greedy=not args.sample)
+                          p.difficulties, p.max_steps, p.seed, p.split, greedy=not args.sample,
+                          pictures=args.pictures)
     check.update(checkpoint=str(args.ckpt), protocol=p.name)
     write_json_atomic(Path(args.out), check)
     print(describe(check))
@@ -470,6 +471,7 @@ def main(argv: list[str] | None = None) -> None:
     h.add_argument("--protocol", required=True, help="a name in configs/eval/ or a path")
     h.add_argument("--sample", action="store_true", help="sample actions instead of argmax")
     h.add_argument("--out", required=True, help="the check's JSON")
+    h.add_argument("--pictures", default=None, help="a folder for its pictures")
     c = sub.add_parser("curve", help="a PPO run's learning curve against reference levels")
     c.add_argument("--metrics", required=True, nargs="+", metavar="[NAME=]PATH",
                    help="runs' metrics.csv (CSVLogger); NAME= labels each curve, and the "

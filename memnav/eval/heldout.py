@@ -9,6 +9,8 @@ first houses, consecutive episodes, the bins round robin, seeded); the blind wal
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from memnav.envs.imagenav import ImageNavEnv
@@ -22,14 +24,18 @@ from memnav.models.agent import MemoryAgent
 
 def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int = 8,
                   difficulties: tuple[str, ...] = ("easy", "medium"), max_steps: int = 80,
-                  seed: int = 0, split: str = "test", greedy: bool = True) -> dict:
+                  seed: int = 0, split: str = "test", greedy: bool = True,
+                  pictures: str | Path | None = None) -> dict:
     """Runs the check; returns the summary fields: ``heldout_success`` (and ``_ci``,
     ``heldout_spl``), ``heldout_reached`` (share of episodes that came within the success
     distance at some step), ``heldout_stopped`` (share ended by STOP, not by the step
     limit), ``blind_success`` (and ``_ci``, ``blind_walker``),
     ``heldout_episodes``, ``heldout_above_blind`` and the per-bin table
     (``heldout_results``). ``greedy=False`` samples the policy's actions (seeded): the
-    stochastic policy itself, which does not get stuck in the loops a greedy one can."""
+    stochastic policy itself, which does not get stuck in the loops a greedy one can.
+    ``pictures``: a folder for ``trajectories.png`` (the top-down maps of the busiest house's
+    best and worst episodes) and ``panoramas.png`` (the start panorama and the goal of the
+    best and the worst episode); their paths go into ``heldout_pictures``."""
     c = agent.config
     cfg = eval_config(split, scenes, episodes_per_scene, tuple(difficulties),
                       CameraConfig(views=c.views, height=c.size, width=c.size),
@@ -37,13 +43,18 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
     n = scenes * episodes_per_scene
     env = ImageNavEnv(cfg)
     dist: list[float] = []  # on_step runs after each reset and each step
+    starts: list[tuple[np.ndarray, np.ndarray]] = []  # each episode's first panorama, goal
+    episode: list = [None]
 
     def on_step(env, obs, info, agent) -> None:
         dist.append(float(info["distance_to_goal"]))
+        if pictures is not None and env.episode is not episode[0]:
+            episode[0] = env.episode
+            starts.append((np.array(obs["rgb"]), np.array(obs["goal"])))
 
     try:
         results = run_episodes(PolicyAgent(agent, greedy=greedy, seed=seed), env, n, seed=seed,
-                               trajectories=False, on_step=on_step)
+                               trajectories=pictures is not None, on_step=on_step)
     finally:
         env.close()
     ends = np.cumsum([r["episode_length"] + 1 for r in results])
@@ -53,7 +64,8 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
     policy = wilson(wins, len(results))
     blind = blind_references(cfg, n, seed=seed)[0]
     walker = wilson(int(round(blind["success"] * blind["episodes"])), blind["episodes"])
-    return {"heldout_success": policy.mean, "heldout_success_ci": [policy.low, policy.high],
+    drawn = {} if pictures is None else _pictures(results, starts, Path(pictures))
+    return {**drawn, "heldout_success": policy.mean, "heldout_success_ci": [policy.low, policy.high],
             "heldout_spl": float(np.mean([r["spl"] for r in results])),
             "heldout_episode_length": float(np.mean([r["episode_length"] for r in results])),
             "heldout_episodes": len(results), "heldout_split": split,
@@ -66,6 +78,33 @@ def heldout_check(agent: MemoryAgent, scenes: int = 6, episodes_per_scene: int =
             "heldout_results": as_json(aggregate(results))}
 
 
+def _pictures(results: list[dict], starts: list, out: Path) -> dict:
+    """The check's pictures (see ``heldout_check``); -> ``{"heldout_pictures": {...}}``."""
+    import cv2
+
+    from memnav.eval.pictures import best_and_worst
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"trajectories": str(best_and_worst(results, out / "trajectories.png"))}
+    order = sorted(range(len(results)), key=lambda k: (results[k]["spl"],
+                                                       -results[k]["distance_to_goal"]))
+    rows = []
+    for label, k in (("best", order[-1]), ("worst", order[0])):
+        rgb, goal = starts[k]
+        strip = np.concatenate([np.concatenate(list(rgb), 1), np.full((rgb.shape[1], 8, 3), 255,
+                                np.uint8), np.concatenate(list(goal), 1)], 1)
+        strip = cv2.resize(strip, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)
+        bar = np.full((28, strip.shape[1], 3), 255, np.uint8)
+        r = results[k]
+        cv2.putText(bar, f"{label}: {r['episode_id']} ({r['difficulty']}), SPL {r['spl']:.2f}; "
+                    "start panorama | goal", (6, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
+        rows += [bar, strip]
+    image = np.concatenate(rows, 0)
+    cv2.imwrite(str(out / "panoramas.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    paths["panoramas"] = str(out / "panoramas.png")
+    return {"heldout_pictures": paths}
+
+
 def describe(check: dict) -> str:
     """One paragraph for the console."""
     lo, hi = check["heldout_success_ci"]
@@ -76,4 +115,5 @@ def describe(check: dict) -> str:
             f"{100 * check['heldout_success']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}], SPL "
             f"{100 * check['heldout_spl']:.1f} %; best blind walker ({check['blind_walker']}) "
             f"{100 * check['blind_success']:.1f} % [{100 * blo:.1f}, {100 * bhi:.1f}]: the "
-            f"policy's interval is {verdict} the blind walker's")
+            f"policy's interval is {verdict} the blind walker's"
+            + "".join(f"\n  {k}: {v}" for k, v in check.get("heldout_pictures", {}).items()))

@@ -225,7 +225,8 @@ def _check(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, 
                                         _protocol(stage).key().items()}, sort_keys=False))
     out = stage.dir / "check.json"
     _run([[sys.executable, "-m", "memnav.eval", "heldout", "--ckpt", str(inputs["ckpt_path"]),
-           "--protocol", str(protocol), "--out", str(out),
+           "--protocol", str(protocol), "--out", str(out), "--pictures",
+           str(stage.dir / "pictures"),
            *(["--sample"] if stage.spec["sample"] else [])]], log, echo)
     return {"check": out}, {}
 
