@@ -95,3 +95,32 @@ def test_the_perception_stage_learns_both_heads_and_serves_both_inputs(tmp_path)
                          task=corridor_task(max_steps=60), workers=dict(vector_context="sync"))
     assert il.dataset.path == module.train_data[0].path
     assert il.collect(0)["resumed"] == 6
+
+
+def test_poses_around_goals_join_the_batches_and_train_the_near_head(tmp_path):
+    """With ``near_train_goals`` each batch also carries poses around goals of the training
+    houses (both classes, any heading), and a step trains on them."""
+    from memnav.lit.perception import PerceptionModule
+
+    torch.manual_seed(0)
+    module = PerceptionModule(
+        perception=dict(backbone="small", size=16, batch_size=8, steps_per_epoch=6,
+                        val_scenes=1, val_episodes_per_scene=2, val_frames=20,
+                        val_source=[CORRIDOR], near_val_scenes=0, near_train_goals=3,
+                        near_goals_per_batch=2, render_workers=1, hidden=32, episodes=3,
+                        collect_workers=1, data_root=str(tmp_path / "data"),
+                        near_data_root=str(tmp_path / "near")),
+        task=corridor_task(max_steps=60), workers=dict(vector_context="sync"))
+    trainer = L.Trainer(max_epochs=1, accelerator="cpu", logger=False, default_root_dir=tmp_path,
+                        enable_progress_bar=False, enable_model_summary=False,
+                        num_sanity_val_steps=0, limit_val_batches=0)
+    trainer.fit(module)
+    parts = next(module.train_batches())
+    assert len(parts) == 7
+    rgb, goal, where, label = parts[3:]
+    from memnav.lit.near_goal_data import PoseBands
+
+    assert len(rgb) == 2 * PoseBands().per_goal and len(goal) == 2
+    assert set(where.tolist()) == {0, 1}
+    assert 0 < float(label.mean()) < 1  # within the radius and beyond
+    assert np.isfinite(float(trainer.callback_metrics["train_near_loss_epoch"]))

@@ -4,6 +4,7 @@
 # the CPU rows and of `main`.
 description: stage 1 -> goal perception (CPU; bearing, distance and near-goal from one network)
 additions: [goal-perception network]
+vars: {episodes: 400}  # round-0 expert episodes it trains on (the imitation stage collects the rest)
 seeds: [0]
 stages:
   stage1:
@@ -14,7 +15,7 @@ stages:
   perception:
     kind: fit
     defaults: [configs/perception/cpu.yaml]
-    overrides: {model.perception.data_root: "${out}/expert_data",
+    overrides: {model.perception.episodes: "${episodes}", model.perception.data_root: "${out}/expert_data",
                 model.perception.near_data_root: "${out}/near_goal_data"}
     inputs: {model.perception.stage1_checkpoint: stage1.best}
     seeded: false

@@ -9,7 +9,9 @@ networks, their two collections).
 goal-bearing stage's (``memnav.lit.bearing``: round 0 of the imitation stage's dataset, every
 frame at a random quarter-turn roll, the val-house collection); the near head learns from
 the same frames, labelled by the goal's distance (within ``radius``), with ``near_share`` of
-each batch drawn from frames within it (the expert spends few frames there). Validation
+each batch drawn from frames within it (the expert spends few frames there), and, with
+``near_train_goals``, poses rendered at any heading around goals of the same houses.
+Validation
 also scores the near head on the near-goal detector's own val poses (8 val houses x 8 goals,
 poses at any heading around each: ``val_near_auc``), so the two are compared on equal terms.
 """
@@ -26,7 +28,7 @@ from torch.nn import functional as F
 from memnav.lit.bearing import BearingConfig, BearingModule
 from memnav.lit.bearing_data import BearingScore, batch
 from memnav.lit.near_goal import NearGoalConfig, goal_rows, make_batch
-from memnav.lit.near_goal_data import roc_auc
+from memnav.lit.near_goal_data import NearGoalData, roc_auc
 from memnav.lit.options import TaskConfig, WorkerConfig, coerce
 from memnav.models.goal_perception import GoalPerceptionNet
 from memnav.models.reachability import load_reachability_net
@@ -44,6 +46,13 @@ class PerceptionConfig(BearingConfig):
     """Weight of the near head's BCE beside the bearing and distance MSE."""
     near_share: float = 0.25
     """Share of each batch drawn from frames within ``radius``."""
+    near_train_goals: int = 0
+    """Also train the near head on poses rendered around this many goals of each training
+    house, at any heading (the near-goal detector's data, ``memnav.lit.near_goal_data``, in
+    the expert's houses; 0: expert frames only). The expert reaches each goal facing one way;
+    these show it from every side."""
+    near_goals_per_batch: int = 2
+    """Goals whose poses join each step's batch (with ``near_train_goals``)."""
     near_val_scenes: int = 8
     """Val houses of the near-goal detector's val poses (0: not scored)."""
     near_val_goals: int = 8
@@ -85,7 +94,7 @@ class PerceptionModule(BearingModule):
         else:
             self.perception = GoalPerceptionNet(c.backbone, c.norm, c.views, c.frozen,
                                                 c.input_size, c.hidden)
-        self.train_data = self.val_data = self.near_val = None
+        self.train_data = self.val_data = self.near_val = self.near_train = None
         self.score: BearingScore | None = None
         self._near: list = []
 
@@ -99,14 +108,21 @@ class PerceptionModule(BearingModule):
             return
         super().setup(stage)
         c = self.cfg
+        ng = NearGoalConfig(views=c.views, size=c.size, radius=c.radius,
+                            val_scenes=c.near_val_scenes or 1, val_goals_per_scene=c.near_val_goals,
+                            data_root=c.near_data_root, seed=c.seed)
         if c.near_val_scenes:
-            ng = NearGoalConfig(views=c.views, size=c.size, radius=c.radius,
-                                val_scenes=c.near_val_scenes, val_goals_per_scene=c.near_val_goals,
-                                data_root=c.near_data_root)
-            ds = ng.data("val")
-            ds.build(c.render_workers)
-            arrays = ds.load()
-            self.near_val = (arrays, goal_rows(arrays["goal_index"]))
+            self.near_val = self._poses(ng.data("val"))
+        if c.near_train_goals:
+            scenes = tuple(self.task.env_config(self.camera()).scenes)
+            self.near_train = self._poses(NearGoalData(scenes, ng.camera(), c.near_train_goals,
+                                                       ng.bands, c.seed, c.near_data_root))
+
+    def _poses(self, ds: NearGoalData) -> tuple[dict, list]:
+        ds.build(self.cfg.render_workers)
+        arrays = ds.load()
+        print(f"near-goal poses {ds.path}: {len(arrays['goal'])} goals, {len(arrays['rgb'])} poses")
+        return arrays, goal_rows(arrays["goal_index"])
 
     def near_frames(self) -> np.ndarray:
         """Training frames within ``radius`` of their goal."""
@@ -120,7 +136,13 @@ class PerceptionModule(BearingModule):
         k = int(round(b * self.cfg.near_share)) if len(near) else 0
         for _ in range(self.cfg.steps_per_epoch):
             idx = np.concatenate([rng.choice(near, k), rng.integers(len(f["pos"]), size=b - k)])
-            yield batch(ds, f, idx, rng.integers(4, size=b), rng.integers(4, size=b))
+            frames = batch(ds, f, idx, rng.integers(4, size=b), rng.integers(4, size=b))
+            if self.near_train is None:
+                yield frames
+                continue
+            data, rows_of = self.near_train
+            goals = rng.choice(len(rows_of), self.cfg.near_goals_per_batch, replace=False)
+            yield (*frames, *make_batch(data, rows_of, goals, rng, self.cfg.radius)[:4])
 
     # ------------------------------------------------------------------ training
 
@@ -130,8 +152,13 @@ class PerceptionModule(BearingModule):
         return F.mse_loss(pred[:, :3], t), F.binary_cross_entropy_with_logits(pred[:, 3], near)
 
     def training_step(self, batch_, batch_idx):
-        x, xg, t = batch_
+        x, xg, t = batch_[:3]
         bearing, near = self.losses(self.perception(x, xg), t)
+        if len(batch_) > 3:  # poses around goals: the near head alone
+            rgb, goal, where, label = batch_[3:]
+            net = self.perception
+            logits = net.head(net.encode(rgb), net.encode(goal)[where])[:, 3]
+            near = (near + F.binary_cross_entropy_with_logits(logits, label)) / 2
         loss = bearing + self.cfg.near_weight * near
         if not torch.isfinite(loss):
             raise FloatingPointError(f"goal-perception loss is {loss.item()}")
