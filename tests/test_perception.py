@@ -124,3 +124,19 @@ def test_poses_around_goals_join_the_batches_and_train_the_near_head(tmp_path):
     assert set(where.tolist()) == {0, 1}
     assert 0 < float(label.mean()) < 1  # within the radius and beyond
     assert np.isfinite(float(trainer.callback_metrics["train_near_loss_epoch"]))
+
+
+def test_the_cosine_schedule_anneals_to_five_percent_and_holds():
+    from memnav.lit.perception import PerceptionModule
+
+    module = PerceptionModule(perception=dict(backbone="small", size=16, lr=1e-3, cosine_steps=10,
+                                              hidden=16, near_val_scenes=0))
+    conf = module.configure_optimizers()
+    opt, sched = conf["optimizer"], conf["lr_scheduler"]["scheduler"]
+    lrs = []
+    for _ in range(14):
+        lrs.append(opt.param_groups[0]["lr"])
+        opt.step()
+        sched.step()
+    assert lrs[0] == 1e-3 and abs(lrs[5] - 1e-3 * (0.05 + 0.95 * 0.5)) < 1e-9
+    assert all(abs(x - 5e-5) < 1e-12 for x in lrs[10:]) and lrs == sorted(lrs, reverse=True)

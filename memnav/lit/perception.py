@@ -18,6 +18,7 @@ poses at any heading around each: ``val_near_auc``), so the two are compared on 
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import lightning as L
@@ -53,6 +54,9 @@ class PerceptionConfig(BearingConfig):
     these show it from every side."""
     near_goals_per_batch: int = 2
     """Goals whose poses join each step's batch (with ``near_train_goals``)."""
+    cosine_steps: int = 0
+    """Anneal the learning rate along a cosine to 5 % of ``lr`` over this many steps, then
+    hold it (0: constant); set it to the steps the budget allows."""
     near_val_scenes: int = 8
     """Val houses of the near-goal detector's val poses (0: not scored)."""
     near_val_goals: int = 8
@@ -68,6 +72,8 @@ class PerceptionConfig(BearingConfig):
             raise ValueError(f"perception.near_share: must be in [0, 1), got {self.near_share}")
         if not self.radius > 0:
             raise ValueError(f"perception.radius: must be > 0, got {self.radius}")
+        if self.cosine_steps < 0:
+            raise ValueError(f"perception.cosine_steps: must be >= 0, got {self.cosine_steps}")
 
 
 class PerceptionModule(BearingModule):
@@ -206,8 +212,17 @@ class PerceptionModule(BearingModule):
         return roc_auc(s, pos), roc_auc(s[hard], pos[hard])
 
     def configure_optimizers(self):
-        return torch.optim.Adam([p for p in self.perception.parameters() if p.requires_grad],
-                                lr=self.cfg.lr)
+        opt = torch.optim.Adam([p for p in self.perception.parameters() if p.requires_grad],
+                               lr=self.cfg.lr)
+        if not self.cfg.cosine_steps:
+            return opt
+        n = self.cfg.cosine_steps
+
+        def factor(step: int) -> float:
+            return 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(step, n) / n))
+
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, factor)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["args"] = dict(self.perception.args)  # what ``load_perception_net`` needs
