@@ -190,8 +190,8 @@ def test_a_stale_or_unfinished_directory_is_never_read(tmp_path):
     (fit.dir / "manifest.json").write_text(json.dumps(
         {"format": "memnav.stage/1", "key": fit.key, "status": "running"}))
     assert fit.status() == "partial"
-    r = _cli("run", str(path), "--seed", "0", "--out", str(out), "--quiet", "--backend", "local")
-    assert _statuses(r.stdout)["policy"] == "ran"
+    r = _cli("exec", str(path), "--seed", "0", "--out", str(out), "--stage", "policy")
+    assert r.stdout.strip().splitlines()[-1] == "stage policy: ran"
     # a done manifest of another key (a copied directory) does not count either
     m = json.loads((fit.dir / "manifest.json").read_text())
     (fit.dir / "manifest.json").write_text(json.dumps({**m, "key": "0" * 16}))
@@ -214,8 +214,8 @@ def test_a_stage_killed_mid_fit_resumes_from_its_last_checkpoint(tmp_path):
     os.killpg(p.pid, signal.SIGKILL)  # the runner and the fit, as a lost machine would
     p.wait()
     assert fit.status() == "partial"
-    r = _cli("run", str(path), "--seed", "0", "--out", str(out), "--quiet")
-    assert _statuses(r.stdout)["policy"] == "resumed"
+    r = _cli("exec", str(path), "--seed", "0", "--out", str(out), "--stage", "policy")
+    assert r.stdout.strip().splitlines()[-1] == "stage policy: resumed"
     m = json.loads((fit.dir / "manifest.json").read_text())
     assert m["status"] == "done" and m["resumed_from"] == str(last)
     resumed = fit.dir / "attempt1" / "checkpoints" / "last.ckpt"
