@@ -151,11 +151,12 @@ def test_run_caches_stages_writes_manifests_and_dry_run_plans_what_runs(tmp_path
     executed = json.loads((out / "tiny_recipe" / "seed0" / "plan.json").read_text())
     assert planned == [executed]
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
-                          text=True).stdout.strip()
+                          text=True).stdout.strip() or None  # None: a checkout without git
     for stage in executed["stages"]:
         m = json.loads((Path(stage["dir"]) / "manifest.json").read_text())
         assert m["status"] == "done" and m["key"] == stage["key"]
-        assert m["git"]["commit"] == head and isinstance(m["git"]["dirty"], bool)
+        assert m["git"]["commit"] == head
+        assert isinstance(m["git"]["dirty"], bool) or head is None
         assert m["packages"]["torch"] and m["wall_s"] > 0 and m["machine"]["cpus"] >= 1
         for o in m["outputs"].values():
             assert Path(o["path"]).is_file() and len(o["sha256"]) == 64
