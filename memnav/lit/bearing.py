@@ -29,7 +29,6 @@ from memnav.lit.dagger import collect_round
 from memnav.lit.expert_data import ExpertDataset, collection_settings
 from memnav.lit.options import Sources, TaskConfig, WorkerConfig, coerce
 from memnav.models.bearing import BearingNet
-from memnav.models.reachability import load_reachability_net
 
 
 @dataclass(frozen=True)
@@ -120,14 +119,9 @@ class BearingModule(L.LightningModule):
         self.save_hyperparameters({"bearing": asdict(self.cfg), "task": asdict(self.task),
                                    "workers": asdict(self.workers)})
         c = self.cfg
-        if c.stage1_checkpoint:
-            g = load_reachability_net(c.stage1_checkpoint, "--model.bearing.stage1_checkpoint").g
-            self.bearing = BearingNet(g.backbone_name, g.norm, c.views, c.frozen, c.input_size,
-                                       c.head)
-            self.bearing.encoder.load_state_dict(g.state_dict())
-        else:
-            self.bearing = BearingNet(c.backbone, c.norm, c.views, c.frozen, c.input_size,
-                                       c.head)
+        self.bearing = BearingNet.from_stage1(
+            c.stage1_checkpoint, "--model.bearing.stage1_checkpoint", c.backbone, c.norm,
+            views=c.views, frozen=c.frozen, input_size=c.input_size, head=c.head)
         self.train_data: tuple[ExpertDataset, dict] | None = None
         self.val_data: tuple[ExpertDataset, dict] | None = None
         self.score: BearingScore | None = None

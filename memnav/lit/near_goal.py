@@ -27,7 +27,6 @@ from memnav.envs.scene_ids import SceneSplits
 from memnav.lit.near_goal_data import NearGoalData, PoseBands, roc_auc
 from memnav.lit.options import Sources, coerce
 from memnav.models.near_goal import NearGoalNet
-from memnav.models.reachability import load_reachability_net
 
 
 @dataclass(frozen=True)
@@ -161,12 +160,9 @@ class NearGoalModule(L.LightningModule):
         super().__init__()
         self.cfg = c = coerce(NearGoalConfig, near_goal)
         self.save_hyperparameters({"near_goal": asdict(c)})
-        if c.stage1_checkpoint:
-            g = load_reachability_net(c.stage1_checkpoint, "--model.near_goal.stage1_checkpoint").g
-            self.net = NearGoalNet(g.backbone_name, g.norm, c.views, c.input_size)
-            self.net.encoder.load_state_dict(g.state_dict())
-        else:
-            self.net = NearGoalNet(c.backbone, c.norm, c.views, c.input_size)
+        self.net = NearGoalNet.from_stage1(
+            c.stage1_checkpoint, "--model.near_goal.stage1_checkpoint", c.backbone, c.norm,
+            views=c.views, input_size=c.input_size)
         self.train_data: dict | None = None
         self.val_data: dict | None = None
         self._val: list = []

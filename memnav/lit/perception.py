@@ -32,7 +32,6 @@ from memnav.lit.near_goal import NearGoalConfig, goal_rows, make_batch
 from memnav.lit.near_goal_data import NearGoalData, roc_auc
 from memnav.lit.options import TaskConfig, WorkerConfig, coerce
 from memnav.models.goal_perception import GoalPerceptionNet
-from memnav.models.reachability import load_reachability_net
 
 
 @dataclass(frozen=True)
@@ -91,15 +90,9 @@ class PerceptionModule(BearingModule):
         self.workers = coerce(WorkerConfig, workers)
         self.save_hyperparameters({"perception": asdict(c), "task": asdict(self.task),
                                    "workers": asdict(self.workers)})
-        if c.stage1_checkpoint:
-            g = load_reachability_net(c.stage1_checkpoint,
-                                      "--model.perception.stage1_checkpoint").g
-            self.perception = GoalPerceptionNet(g.backbone_name, g.norm, c.views, c.frozen,
-                                                c.input_size, c.hidden)
-            self.perception.encoder.load_state_dict(g.state_dict())
-        else:
-            self.perception = GoalPerceptionNet(c.backbone, c.norm, c.views, c.frozen,
-                                                c.input_size, c.hidden)
+        self.perception = GoalPerceptionNet.from_stage1(
+            c.stage1_checkpoint, "--model.perception.stage1_checkpoint", c.backbone, c.norm,
+            views=c.views, frozen=c.frozen, input_size=c.input_size, hidden=c.hidden)
         self.train_data = self.val_data = self.near_val = self.near_train = None
         self.score: BearingScore | None = None
         self._near: list = []

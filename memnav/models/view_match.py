@@ -42,6 +42,19 @@ class SiameseViews(nn.Module):
             self.encoder.requires_grad_(False).eval()
         self.pair = nn.Sequential(nn.Linear(self.encoder.out_dim, PAIR), nn.ReLU())
 
+    @classmethod
+    def from_stage1(cls, checkpoint: str | None, where: str, backbone: str, norm: str, **kwargs):
+        """``cls(backbone, norm, **kwargs)``; with a stage-1 ``checkpoint`` (an error names
+        the flag ``where``), its per-view CNN's architecture and weights instead."""
+        if not checkpoint:
+            return cls(backbone=backbone, norm=norm, **kwargs)
+        from memnav.models.reachability import load_reachability_net
+
+        g = load_reachability_net(checkpoint, where).g
+        net = cls(backbone=g.backbone_name, norm=g.norm, **kwargs)
+        net.encoder.load_state_dict(g.state_dict())
+        return net
+
     @property
     def head_inputs(self) -> int:
         """Numbers per alignment that ``joined`` gives: both panoramas' features and the
