@@ -117,14 +117,13 @@ def describe(plan: Plan) -> str:
 def report(plan: Plan) -> Path | None:
     """The recipe's table (``report.table``: NAME -> STAGE.OUTPUT) as markdown in the run
     record, from the done stages' outputs; None when the recipe has none."""
-    from memnav.recipes.stages import StageFailed, _run, input_paths
+    from memnav.recipes.stages import StageFailed, _run, output_path
 
     table = plan.recipe.report.get("table") or {}
     if not table:
         return None
-    probe = PlannedStage("report", "test", "", plan.run_dir,
-                         {}, {name: tuple(ref.split(".", 1)) for name, ref in table.items()})
-    paths = input_paths(plan, probe)
+    paths = {name: output_path(plan, *ref.split(".", 1), f"report of {plan.recipe.name}")
+             for name, ref in table.items()}
     out = plan.run_dir / "table.md"
     log = plan.run_dir / "report.log"
     try:

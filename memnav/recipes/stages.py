@@ -46,17 +46,20 @@ class StageFailed(MemnavError):
     """A stage's command failed; the message names the stage, the status and its log."""
 
 
+def output_path(plan: Plan, name: str, output: str, reader: str) -> Path:
+    """Stage ``name``'s ``output`` file, from its done manifest (``reader`` names who needs
+    it in the error when the stage has not finished)."""
+    producer = plan.stage(name)
+    m = mf.read_manifest(producer.dir)
+    if m is None or m.get("key") != producer.key or m.get("status") != "done":
+        raise StageFailed(f"{reader}: needs stage {name} ({producer.dir}), which has not finished")
+    return Path(m["outputs"][output]["path"])
+
+
 def input_paths(plan: Plan, stage: PlannedStage) -> dict[str, Path]:
     """Each input option's file, from the producing stage's done manifest."""
-    out = {}
-    for option, (name, output) in stage.inputs.items():
-        producer = plan.stage(name)
-        m = mf.read_manifest(producer.dir)
-        if m is None or m.get("key") != producer.key or m.get("status") != "done":
-            raise StageFailed(f"stage {stage.name}: needs stage {name} ({producer.dir}), which "
-                              "has not finished")
-        out[option] = Path(m["outputs"][output]["path"])
-    return out
+    return {option: output_path(plan, name, output, f"stage {stage.name}")
+            for option, (name, output) in stage.inputs.items()}
 
 
 def _flags(options: dict) -> list[str]:
@@ -93,12 +96,22 @@ def _run(cmds: list[list[str]], log: Path, echo: bool, env: dict | None = None) 
             f.flush()
             procs += [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                        text=True, env=env, bufsize=1) for c in cmds]
-            for p in procs:  # output in order of the processes; they run at the same time
+            lock = threading.Lock()
+
+            def drain(p: subprocess.Popen) -> None:
+                # one reader per process: a pipe left unread would stall its shard when full
                 for line in p.stdout:
-                    f.write(line)
-                    if echo:
-                        sys.stdout.write(line)
+                    with lock:
+                        f.write(line)
+                        if echo:
+                            sys.stdout.write(line)
+
+            readers = [threading.Thread(target=drain, args=(p,), daemon=True) for p in procs]
+            for t in readers:
+                t.start()
+            for p, t in zip(procs, readers):
                 p.wait()
+                t.join()
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
@@ -112,9 +125,10 @@ def _run(cmds: list[list[str]], log: Path, echo: bool, env: dict | None = None) 
                           + (f"; its last line: {tail[0]}" if tail else ""))
 
 
-def _newest_last(stage: PlannedStage) -> Path | None:
-    found = sorted(stage.dir.glob("attempt*/checkpoints/last.ckpt"),
-                   key=lambda p: int(p.parts[-3].removeprefix("attempt")))
+def _newest_last(stage: PlannedStage) -> tuple[int, Path] | None:
+    """(attempt number, path) of the newest attempt's ``last.ckpt``; None: none has one."""
+    found = sorted((int(p.parts[-3].removeprefix("attempt")), p)
+                   for p in stage.dir.glob("attempt*/checkpoints/last.ckpt"))
     return found[-1] if found else None
 
 
@@ -123,9 +137,9 @@ def _fit(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, ec
     config = fill(copy.deepcopy(stage.spec["config"]), {"out": plan.out}, stage.name)
     for option, path in inputs.items():
         set_dotted(config, option, str(path))
-    resume = _newest_last(stage)
+    newest = _newest_last(stage)
     # the attempt after the newest with a checkpoint (every rank of a launch agrees on it)
-    attempt = 0 if resume is None else int(resume.parts[-3].removeprefix("attempt")) + 1
+    attempt, resume = (0, None) if newest is None else (newest[0] + 1, newest[1])
     if get_dotted(config, "trainer.logger") in (None, True):
         set_dotted(config, "trainer.logger", {"class_path": "lightning.pytorch.loggers.CSVLogger"})
     logger = get_dotted(config, "trainer.logger")
