@@ -96,6 +96,9 @@ def test_every_shipped_recipe_resolves(tmp_path):
         assert len({keys[n][stage] for n in rows}) == 1, stage
     assert len({keys[n]["finetune"] for n in rows}) == 5
     assert keys["main"]["stage1"] == keys["rl_baseline_cpu"]["stage1"]  # one stage 1
+    # the report's rows are named by the variant, not by "${variant}"
+    assert plans["data_aug_cpu"].table["data_aug"] == ("test", "episodes")
+    assert plans["paper_lt_memory"].table["lt_memory"] == ("test", "episodes")
     aug = plans["ep_memory_aug_cpu"].stage("finetune").spec["config"]
     plain = plans["ep_memory_cpu"].stage("finetune").spec["config"]
     assert get_dotted(aug, "model.model.augment") is True

@@ -119,11 +119,10 @@ def report(plan: Plan) -> Path | None:
     record, from the done stages' outputs; None when the recipe has none."""
     from memnav.recipes.stages import StageFailed, _run, output_path
 
-    table = plan.recipe.report.get("table") or {}
-    if not table:
+    if not plan.table:
         return None
-    paths = {name: output_path(plan, *ref.split(".", 1), f"report of {plan.recipe.name}")
-             for name, ref in table.items()}
+    paths = {name: output_path(plan, stage, output, f"report of {plan.recipe.name}")
+             for name, (stage, output) in plan.table.items()}
     out = plan.run_dir / "table.md"
     log = plan.run_dir / "report.log"
     try:

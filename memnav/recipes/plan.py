@@ -62,6 +62,8 @@ class Plan:
     stages: list[PlannedStage]
     given: dict[str, Any] = field(default_factory=dict)
     """Recipe vars given on the command line (``--var k=v``), over the recipe's."""
+    table: dict[str, tuple[str, str]] = field(default_factory=dict)
+    """The report's rows: name -> (stage, output), ``${...}`` filled in names and refs."""
 
     @property
     def run_dir(self) -> Path:
@@ -157,7 +159,10 @@ def resolve(recipe: Recipe | str | Path, seed: int, out: str | Path,
         stages[spec.name] = PlannedStage(spec.name, spec.kind, key,
                                          out / "stages" / f"{spec.name}-{key}",
                                          resolved, inputs, needs, raw)
-    return Plan(recipe, seed, out, list(stages.values()), given)
+    table = {fill(name, variables, f"{recipe.path}: report.table"):
+             tuple(fill(ref, variables, f"{recipe.path}: report.table.{name}").split(".", 1))
+             for name, ref in (recipe.report.get("table") or {}).items()}
+    return Plan(recipe, seed, out, list(stages.values()), given, table)
 
 
 def _protocol(raw: dict, where: str) -> dict:
