@@ -56,12 +56,10 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
-import fcntl
 import hashlib
 import json
 import os
 import threading
-import time
 import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -70,6 +68,7 @@ from typing import Any, Literal
 import numpy as np
 
 from memnav.atomic import write_json_atomic
+from memnav.file_lock import LockHeld, lock_file
 from memnav.envs.assets.fingerprint import scene_fingerprint
 
 FORMAT_VERSION = 1
@@ -200,27 +199,15 @@ def _flock(path: Path, wait: float) -> int:
     """An fd of ``path``'s lock file holding its exclusive flock, after up to ``wait`` s."""
     f = path / LOCK_NAME
     try:
-        fd = os.open(f, os.O_RDWR | os.O_CREAT, 0o644)
+        return lock_file(f, wait)
+    except LockHeld as e:
+        waited = f" (waited {wait:g} s)" if wait > 0 else ""
+        raise DatasetLocked(f"{path}: another process (pid {e.holder}, {LOCK_NAME}) "
+                            f"writes this dataset{waited}; open it with mode='r' to "
+                            "read, or pass wait=SECONDS to wait for it") from None
     except OSError as e:
         raise ValueError(f"{f}: cannot open the writer lock ({e.strerror}); open the dataset "
                          "with mode='r' to read it") from None
-    deadline = time.monotonic() + max(0.0, wait)
-    while True:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            break
-        except BlockingIOError:
-            if time.monotonic() >= deadline:
-                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
-                os.close(fd)
-                waited = f" (waited {wait:g} s)" if wait > 0 else ""
-                raise DatasetLocked(f"{path}: another process (pid {holder}, {LOCK_NAME}) "
-                                    f"writes this dataset{waited}; open it with mode='r' to "
-                                    "read, or pass wait=SECONDS to wait for it") from None
-            time.sleep(0.05)
-    os.ftruncate(fd, 0)
-    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-    return fd
 
 
 def _forget_locks_in_child() -> None:

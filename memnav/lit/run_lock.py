@@ -9,10 +9,11 @@ a killed run never leaves a stale lock.
 
 from __future__ import annotations
 
-import fcntl
 import os
 from pathlib import Path
 from typing import ClassVar
+
+from memnav.file_lock import LockHeld, lock_file
 
 LOCK_NAME = ".fit.lock"
 
@@ -26,17 +27,12 @@ class RunLock:
     def __init__(self, run_dir: str | Path):
         self.path = Path(run_dir) / LOCK_NAME
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            owner = os.read(fd, 64).decode(errors="replace").strip() or "unknown"
-            os.close(fd)
-            raise ValueError(f"{self.path.parent}: another fit (pid {owner}) is writing to this "
-                             "run directory; wait for it, or give this one another "
+            fd = lock_file(self.path)
+        except LockHeld as e:
+            raise ValueError(f"{self.path.parent}: another fit (pid {e.holder}) is writing to "
+                             "this run directory; wait for it, or give this one another "
                              "--trainer.logger.init_args.version (or name)") from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
         self._fd: int | None = fd
         RunLock.held.append(self)
 
