@@ -48,6 +48,28 @@ def test_detour_around_a_wall():
     assert math.dist((3.0, 3.0), (7.0, 3.0)) < expected - 2  # the wall really is in the way
 
 
+def test_a_cached_distance_field_equals_a_fresh_one_and_cannot_be_changed():
+    from memnav.envs.navgrid import FIELD_CACHE
+
+    boxes = _room(10.0, 10.0) + [(4.95, 0.0, 5.05, 6.0)]
+    grid = NavGrid.from_model(*_scene(boxes), EXACT)
+    fresh = NavGrid.from_model(*_scene(boxes), EXACT)
+    first = grid.distance_field(3.0, 3.0)
+    again = grid.distance_field(3.01, 3.01)  # the same cell: the kept field
+    assert np.shares_memory(first.data, again.data)
+    want = fresh.distance_field(3.0, 3.0)
+    assert np.array_equal(again.mask, want.mask)
+    assert np.array_equal(again.filled(np.inf), want.filled(np.inf))
+    with pytest.raises(ValueError, match="read-only"):
+        again[10, 10] = 0.0
+    # a bounded cache: the oldest cells' fields are dropped, and march again equal
+    for k in range(FIELD_CACHE):
+        grid.distance_field(1.0 + 0.1 * k, 8.0)
+    assert len(grid._fields) == FIELD_CACHE and (grid.to_cell(3.0, 3.0)) not in grid._fields
+    assert np.array_equal(grid.distance_field(3.0, 3.0).filled(np.inf), want.filled(np.inf))
+    assert grid.geodesic((3.0, 3.0), (7.0, 3.0)) == fresh.geodesic((3.0, 3.0), (7.0, 3.0))
+
+
 def test_grid_from_a_house_blocks_walls_and_opens_doors():
     spec = generate_house(5)
     model = build_model(spec)

@@ -493,6 +493,7 @@ def test_killed_env_worker_is_restarted_and_training_goes_on():
 
 
 def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp_path):
+    import hashlib
     import json
     import subprocess
     import sys
@@ -508,9 +509,10 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
 
     cli("fit", "--trainer.max_steps", "4")
     ckpt = tmp_path / "ppo_cpu" / "version_0" / "checkpoints" / "last.ckpt"
-    # the second of two shards: the second test house's 4 episodes
-    cli("test", "--ckpt_path", str(ckpt), "--model.evaluation.scenes", "2",
-        "--model.evaluation.episodes_per_scene", "4", "--model.evaluation.max_steps", "8",
+    # the second of two shards: the second test house's 4 episodes, named by a protocol file
+    (tmp_path / "two.yaml").write_text("split: test\nscenes: 2\nepisodes_per_scene: 4\n"
+                                       "max_steps: 8\nseed: 0\n")
+    cli("test", "--ckpt_path", str(ckpt), "--model.evaluation.protocol", str(tmp_path / "two.yaml"),
         "--model.evaluation.shard", "1", "--model.evaluation.num_shards", "2")
     run = tmp_path / "ppo_cpu" / "version_1"
     summary = json.loads((run / "summary.json").read_text())
@@ -525,22 +527,18 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
     assert len(episodes) == 4 and all(len(e["memory_episodic"]) >= 1 for e in episodes)
     assert all(len(e["trajectory"]) == e["episode_length"] + 1 for e in episodes)
     assert (run / "test" / "trajectories.png").exists() and (run / "test" / "memory.png").exists()
-    # the same checkpoint without Lightning (MemoryAgent, as `python -m memnav.eval` loads it)
-    # acts the same on the same episodes
-    from memnav.envs.imagenav import ImageNavEnv
-    from memnav.envs.render import CameraConfig
-    from memnav.eval.agents import PolicyAgent
-    from memnav.eval.harness import eval_config, run_episodes
-    from memnav.models.agent import MemoryAgent
+    # the same checkpoint through `memnav.eval run` (MemoryAgent without Lightning) acts the
+    # same on the same episodes, and says where they came from
+    from memnav.eval.protocol import load_protocol
+    from memnav.eval.run import run_shard
 
-    agent = MemoryAgent.from_checkpoint(ckpt)
-    env = ImageNavEnv(eval_config("test", 2, 4, camera=CameraConfig(views=4, height=32, width=32),
-                                  max_steps=8))
-    try:
-        rows = run_episodes(PolicyAgent(agent, greedy=True, seed=0), env, 4, seed=0, first=4)
-    finally:
-        env.close()
-    assert {r["scene_id"] for r in rows} == {env.config.scenes[1]}
+    path = run_shard(f"policy:{ckpt}", load_protocol(tmp_path / "two.yaml"), tmp_path / "run",
+                     shard=1, num_shards=2)
+    ran = json.loads(path.read_text())
+    rows = ran["episodes"]
+    assert ran["method"] == "+ episodic memory" and ran["provenance"]["protocol"] == "two"
+    assert ran["provenance"]["checkpoint_sha256"] == hashlib.sha256(ckpt.read_bytes()).hexdigest()
+    assert {r["scene_id"] for r in rows} == {episodes[0]["scene_id"]}
     assert [r["episode_id"] for r in rows] == [e["episode_id"] for e in episodes]
     assert [r["trajectory"] for r in rows] == [e["trajectory"] for e in episodes]
     assert [r["memory_episodic"] for r in rows] == [e["memory_episodic"] for e in episodes]

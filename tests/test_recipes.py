@@ -250,7 +250,7 @@ def test_the_slurm_backend_submits_the_plan_with_its_dependencies(tmp_path):
     recipe["stages"]["policy"]["overrides"] = {"trainer.accelerator": "gpu",
                                                "trainer.num_nodes": 2, "trainer.devices": 4}
     recipe["stages"]["again"] = {"kind": "test", "of": "policy", "protocol": str(tmp_path / "proto.yaml"),
-                                 "overrides": {"model.evaluation.greedy": False}}
+                                 "options": {"sample": True}}
     path.write_text(yaml.safe_dump(recipe, sort_keys=False))
     plan = resolve(path, 0, tmp_path / "out")
     old = os.environ["PATH"]

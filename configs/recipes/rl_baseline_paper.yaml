@@ -51,7 +51,7 @@ stages:
     kind: test
     of: finetune
     protocol: test400
-    overrides: {trainer.strategy: auto, trainer.num_nodes: 1, trainer.devices: 1, trainer.sync_batchnorm: false}
+    options: {device: cuda}  # one process per shard, the policy on a GPU
   baselines:
     kind: baselines
     protocol: test400

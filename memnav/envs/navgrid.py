@@ -12,6 +12,7 @@ scikit-fmm's fast marching on that island.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import cv2
@@ -56,6 +57,9 @@ space), and all of its floor navigable rather than only its enclosed part, when 
 enclosed free region (out of reach of the raster's border) is both under ``ENCLOSED_AREA``
 m^2 and under ``OPEN_FRACTION`` of all its free floor: a room is enclosed whatever stands
 outside it, while the inside of a hollow box on a stage is not a house."""
+FIELD_CACHE = 24
+"""Distance fields kept per grid (~0.7 MB each for a 9-room house at 5 cm): a protocol's
+12 episodes per house, start and goal, when its stream is replayed."""
 MAX_OPEN_SPAN = 200.0
 """An open scene's raster spans its floor, but at most this many metres (a ground plane far
 larger than the scene is cut to the obstacles' bounds plus the rest of this span)."""
@@ -138,6 +142,7 @@ class NavGrid:
                              f"{sizes.max(initial=0) * self.res ** 2:.2f} m^2, less than "
                              f"{MIN_AREA} m^2)")
         self.island = labels == int(sizes.argmax())
+        self._fields: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = OrderedDict()
 
     # ------------------------------------------------------------------ construction
 
@@ -246,16 +251,30 @@ class NavGrid:
     # ------------------------------------------------------------------ geodesics
 
     def distance_field(self, x: float, y: float) -> np.ma.MaskedArray:
-        """Geodesic distance (metres) from (x, y) to every island cell; masked elsewhere."""
+        """Geodesic distance (metres) from (x, y) to every island cell; masked elsewhere.
+
+        The field depends only on (x, y)'s cell: the last ``FIELD_CACHE`` cells' fields are
+        kept (read-only), so an episode stream replayed (blind walkers, several methods on
+        the same episodes) marches each start and goal once."""
         i, j = self.to_cell(x, y)
         if not (self.inside(i, j) and self.island[i, j]):
             raise ValueError(f"point ({x:.3f}, {y:.3f}) is not on the navigable island")
-        phi = np.ones(self.free.shape)
-        phi[i, j] = -1.0
-        phi = np.ma.MaskedArray(phi, mask=~self.island)
-        field = skfmm.distance(phi, dx=self.res, order=2)
-        # skfmm measures from the zero level set half a cell around the seed
-        return field + 0.5 * self.res
+        kept = self._fields.get((i, j))
+        if kept is None:
+            phi = np.ones(self.free.shape)
+            phi[i, j] = -1.0
+            phi = np.ma.MaskedArray(phi, mask=~self.island)
+            # skfmm measures from the zero level set half a cell around the seed
+            field = skfmm.distance(phi, dx=self.res, order=2) + 0.5 * self.res
+            kept = (np.ma.getdata(field), np.ma.getmaskarray(field))
+            for a in kept:
+                a.flags.writeable = False
+            self._fields[(i, j)] = kept
+            while len(self._fields) > FIELD_CACHE:
+                self._fields.popitem(last=False)
+        else:
+            self._fields.move_to_end((i, j))
+        return np.ma.MaskedArray(kept[0], mask=kept[1], copy=False)
 
     def geodesic(self, a: tuple[float, float], b: tuple[float, float]) -> float:
         """Geodesic distance between two points on the island (inf if unreachable)."""

@@ -1,6 +1,11 @@
-"""``python -m memnav.eval {baselines,table,failures,paired,pool,pictures,video,blind,curve,
-  stop-rule,oracle}``.
+"""``python -m memnav.eval {run,baselines,table,failures,paired,pool,pictures,video,blind,
+  curve,stop-rule,oracle}``.
 
+* ``run``: one agent (``policy:CKPT``, ``sptm``, ``forward``, ``random``, ``oracle``,
+  ``blind``, ``bearing``) on a protocol's episodes (``--protocol test400``:
+  ``configs/eval/``), ``--workers N`` processes over whole houses, pooled; the entry point
+  the recipes use (``memnav.eval.run``). ``episodes.json`` (with its provenance),
+  ``table.md`` and ``summary.json`` under ``--out``.
 * ``baselines``: random, forward-only, oracle and SPTM on a split's episodes (the same
   harness and episodes as ``python -m memnav.lit test``); per-method ``episodes.json``,
   ``table.md`` and ``summary.json`` under ``--out``. ``--methods bearing
@@ -85,28 +90,43 @@ def _reach_net(path: str | None):
 
 
 def _agent(name: str, args):
-    from memnav.eval.agents import ForwardAgent, OracleAgent, RandomAgent
+    from memnav.eval.protocol import Protocol
+    from memnav.eval.run import _baseline
 
-    if name == "random":
-        return RandomAgent(args.seed)
-    if name == "forward":
-        return ForwardAgent(args.forward_steps)
-    if name == "oracle":
-        return OracleAgent()
-    if name == "bearing":
-        if not args.bearing_checkpoint:
-            raise SystemExit("bearing needs --bearing-checkpoint (scripts/probe_goal_bearing.py "
-                             "--save makes one)")
-        from memnav.eval.agents import BearingAgent
-        from memnav.models.bearing import load_bearing_net
+    return _baseline(name, _options(args), Protocol("cli", args.split, 1, 1, seed=args.seed),
+                     Path(args.out))
 
-        return BearingAgent(load_bearing_net(args.bearing_checkpoint),
-                            args.bearing_stop_distance, args.bearing_turn_threshold)
-    from memnav.eval.sptm import SPTMAgent, SPTMConfig
 
-    cfg = SPTMConfig(explore_steps=args.sptm_explore_steps, subsample=args.sptm_subsample,
-                     seed=args.seed)
-    return SPTMAgent(_reach_net(args.reachability_checkpoint), cfg, Path(args.out) / "sptm_walks")
+def _options(args):
+    from memnav.eval.run import AgentOptions
+
+    return AgentOptions(**{k: getattr(args, k) for k in AgentOptions.__dataclass_fields__
+                           if k != "extra" and hasattr(args, k)})
+
+
+def run(args) -> Path:
+    from memnav.eval.protocol import load_protocol
+    from memnav.eval.run import run as run_protocol, run_shard
+
+    protocol = load_protocol(args.protocol)
+    if args.protocol_name:
+        from dataclasses import replace
+
+        protocol = replace(protocol, name=args.protocol_name)
+    try:
+        extra = json.loads(args.provenance)
+        assert isinstance(extra, dict)
+    except (ValueError, AssertionError) as e:
+        raise SystemExit(f"--provenance {args.provenance!r}: expected a JSON object") from e
+    if args.num_shards > 1:
+        path = run_shard(args.agent, protocol, args.out, _options(args), args.shard,
+                         args.num_shards, extra, args.device)
+    else:
+        path = run_protocol(args.agent, protocol, args.out, _options(args), args.workers, extra,
+                   args.device)
+    print((Path(args.out) / "table.md").read_text())
+    print(f"{path}: {protocol.name}, {args.agent}")
+    return path
 
 
 def baselines(args) -> dict:
@@ -217,6 +237,7 @@ def pool(args) -> Path:
 
     rows: list[dict] = []
     seen: dict[str, str] = {}
+    provenances: list = []
     method = split = None
     for path in args.episodes:
         run = _load_run(path)
@@ -224,6 +245,8 @@ def pool(args) -> Path:
             raise SystemExit(f"{path}: method {run.get('method')!r} on split {run.get('split')!r},"
                              f" but {args.episodes[0]} has {method!r} on {split!r}")
         method, split = run.get("method"), run.get("split")
+        if run.get("provenance") not in provenances:
+            provenances.append(run.get("provenance"))
         for e in run["episodes"]:
             if e["episode_id"] in seen:
                 raise SystemExit(f"{path}: episode {e['episode_id']} is also in "
@@ -236,7 +259,10 @@ def pool(args) -> Path:
             rows.append(row)
     from memnav.eval.episodes_file import write_episodes
 
-    out = write_episodes(args.out, {"split": split, "method": method}, rows)
+    header = {"split": split, "method": method}
+    if len(provenances) == 1 and provenances[0]:  # one run (or its shards): keep what it says
+        header["provenance"] = provenances[0]
+    out = write_episodes(args.out, header, rows)
     print(f"{out}: {len(rows)} episodes of {len(args.episodes)} file(s)")
     return out
 
@@ -404,6 +430,33 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m memnav.eval", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="which", required=True)
+    r = sub.add_parser("run", help="an agent on a protocol's episodes (the evaluation entry point)")
+    r.add_argument("--agent", required=True,
+                   help="policy:CKPT | sptm | forward | random | oracle | blind | bearing")
+    r.add_argument("--protocol", required=True, help="a name in configs/eval/ or a path")
+    r.add_argument("--protocol-name", default=None, help=argparse.SUPPRESS)  # a shard's
+    r.add_argument("--out", required=True, help="folder: episodes.json, table.md, summary.json")
+    r.add_argument("--workers", type=int, default=1,
+                   help="processes over whole houses (one per core), pooled")
+    r.add_argument("--shard", type=int, default=0, help="run this shard only (0 .. N - 1)")
+    r.add_argument("--num-shards", type=int, default=1, help="N (with --shard)")
+    r.add_argument("--device", default="cpu", help="where a policy runs (cpu, cuda)")
+    r.add_argument("--provenance", default="{}",
+                   help="a JSON object added to the episodes file's provenance header")
+    r.add_argument("--views", type=int, default=4, help="baselines: views per panorama")
+    r.add_argument("--size", type=int, default=64, help="baselines: pixels per view side")
+    r.add_argument("--sample", action="store_true", help="a policy samples its actions")
+    r.add_argument("--forward-steps", type=int, default=10, help="forward: steps before STOP")
+    r.add_argument("--reachability-checkpoint", default=None, help="sptm: a stage-1 checkpoint")
+    r.add_argument("--sptm-explore-steps", type=int, default=2000, help="paper: 10000")
+    r.add_argument("--sptm-subsample", type=int, default=5, help="paper: 1")
+    r.add_argument("--bearing-checkpoint", default=None,
+                   help="bearing: a bearing or perception checkpoint")
+    r.add_argument("--bearing-stop-distance", type=float, default=1.0,
+                   help="bearing: STOP under this predicted distance (m)")
+    r.add_argument("--bearing-turn-threshold", type=float, default=15.0,
+                   help="bearing: turn, not walk, beyond this predicted bearing (degrees)")
+    r.add_argument("--workdir", default=None, help="sptm: its walks' cache (default: --out)")
     b = sub.add_parser("baselines", help="random / forward / oracle / SPTM on a split")
     _env_args(b)
     b.add_argument("--methods", nargs="+", default=list(BASELINES), choices=METHODS)
@@ -523,7 +576,7 @@ def main(argv: list[str] | None = None) -> None:
     from memnav.envs import gl
 
     gl.select_backend()
-    commands = {"baselines": baselines, "table": table, "failures": failures,
+    commands = {"run": run, "baselines": baselines, "table": table, "failures": failures,
                 "paired": paired, "pictures": pictures, "video": video,
                 "blind": blind, "heldout": heldout, "curve": curve, "oracle": oracle, "stop-rule": stop_rule}
     commands[args.which](args)
@@ -543,7 +596,7 @@ def _check_outputs(args) -> None:
     for name in FILE_OUTPUTS.get(args.which, ()):
         if getattr(args, name, None) is not None:
             check_output_file(getattr(args, name), f"--{name}")
-    for name in ("out", "save") if args.which in ("baselines", "pictures", "stop-rule") else ():
+    for name in ("out", "save") if args.which in ("run", "baselines", "pictures", "stop-rule") else ():
         value = getattr(args, name, None)
         if name == "out" and args.which == "stop-rule":
             continue

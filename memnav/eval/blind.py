@@ -36,25 +36,39 @@ def blind_references(config: ImageNavConfig, num_episodes: int, grid: BlindGrid 
     """Success/SPL of every walker of ``grid`` on the first ``num_episodes`` episodes of
     ``config``'s stream (restarted with ``seed``), best success first. Rows: ``walker``,
     ``success``, ``spl``, ``episode_length``, ``episodes``."""
+    return [row for _, row in _scored(config, num_episodes, grid, seed)]
+
+
+def best_walker(config: ImageNavConfig, num_episodes: int, grid: BlindGrid = BlindGrid(),
+                seed: int = 0) -> tuple[RandomAgent | ForwardAgent, dict]:
+    """The best walker of ``blind_references``, built afresh (its random draws start over, so
+    run on the same stream it scores its row again), and its row."""
+    make, row = _scored(config, num_episodes, grid, seed)[0]
+    return make(), row
+
+
+def _scored(config: ImageNavConfig, num_episodes: int, grid: BlindGrid, seed: int
+            ) -> list[tuple]:
     from dataclasses import replace
 
     # the walkers never look; every house stays built: each walker replays the same stream
     env = ImageNavEnv(replace(config, render_observations=False,
                               scene_cache=max(config.scene_cache, len(config.scenes))))
-    agents = [RandomAgent(seed, stop_prob=s, forward_prob=f)
+    makers = [lambda s=s, f=f: RandomAgent(seed, stop_prob=s, forward_prob=f)
               for s in grid.stop_probs for f in grid.forward_probs
               if f is None or s + f <= 1]
-    agents += [ForwardAgent(k) for k in grid.forward_steps]
+    makers += [lambda k=k: ForwardAgent(k) for k in grid.forward_steps]
     rows = []
     try:
-        for agent in agents:
+        for make in makers:
+            agent = make()
             res = run_episodes(agent, env, num_episodes, seed=seed, trajectories=False)
-            rows.append({"walker": walker_name(agent), "episodes": len(res),
-                         **{k: float(np.mean([r[k] for r in res]))
-                            for k in ("success", "spl", "episode_length")}})
+            rows.append((make, {"walker": walker_name(agent), "episodes": len(res),
+                                 **{k: float(np.mean([r[k] for r in res]))
+                                    for k in ("success", "spl", "episode_length")}}))
     finally:
         env.close()
-    return sorted(rows, key=lambda r: (-r["success"], -r["spl"]))
+    return sorted(rows, key=lambda r: (-r[1]["success"], -r[1]["spl"]))
 
 
 def walker_name(agent: RandomAgent | ForwardAgent) -> str:

@@ -198,8 +198,18 @@ class EvalConfig:
     that the goal is within the success radius is above ``stop_above`` (not in the paper)."""
     stop_above: float = 0.5
     """The detector's probability above which it STOPs (with ``stop_detector``)."""
+    protocol: str | None = None
+    """A protocol of ``configs/eval/`` (or a path): its houses, episodes per house, bins, step
+    limit and seed replace the fields above (``python -m memnav.lit test
+    --model.evaluation.protocol test400``: the episodes ``memnav.eval run`` scores)."""
 
     def __post_init__(self):
+        if self.protocol is not None:
+            from memnav.eval.protocol import load_protocol
+
+            p = load_protocol(self.protocol)
+            for name in ("scenes", "episodes_per_scene", "difficulties", "max_steps", "seed"):
+                object.__setattr__(self, name, getattr(p, name))
         if self.stop_detector is not None and self.stop_below is not None:
             raise ValueError("evaluation: stop_below (the goal-bearing network's rule) and "
                              "stop_detector (the near-goal detector's) are two STOP rules; "

@@ -11,33 +11,31 @@ Evaluation runs in one process (the episode stream is sequential); ``evaluation.
 ``num_shards`` split it into whole houses for several processes, pooled by
 ``memnav.eval table``. The ``eval_*`` options come from the config and command line even
 with ``--ckpt_path`` (``MemnavCLI``). The policy acts through ``memnav.eval.agents.PolicyAgent``
-over the module's ``MemoryAgent``, exactly as ``python -m memnav.eval`` runs a checkpoint.
+over the module's ``MemoryAgent``, built and written by the same functions as ``python -m
+memnav.eval run --agent policy:CKPT`` (``memnav.eval.run``); ``evaluation.protocol`` names a
+protocol of ``configs/eval/`` instead of the episode fields.
 """
 
 from __future__ import annotations
 
 from torch.utils.data import DataLoader
 
-from memnav.atomic import write_json_atomic
 from memnav.envs.imagenav import ImageNavEnv
 from memnav.envs.render import CameraConfig
-from memnav.eval.agents import PolicyAgent
 from memnav.eval.harness import eval_config, run_episode, shard_range
 from memnav.eval.metrics import aggregate, as_json
 from memnav.eval.pictures import best_and_worst, memory_over_episodes
-from memnav.eval.stop_rule import DistanceSignal, NearGoalStop, NearProbability
-from memnav.eval.table import markdown
+from memnav.eval.run import policy_agent, policy_name, write_results
+from memnav.eval.stop_rule import DistanceSignal, NearProbability
 from memnav.lit.callbacks import RunSummary, run_dir
-from memnav.models.near_goal import check_detector, load_near_goal_net
 
 
 class PolicyEvaluation:
     """Mixin of ``PPOModule``: its ``evaluation`` options (``EvalConfig``) set the evaluation."""
 
     def method_name(self) -> str:
-        c, e = self.agent_config, self.evaluation
-        name = {"none": "RL baseline" + (" + data aug." if c.augment else ""),
-                "episodic": "+ episodic memory", "long_term": "+ long-term memory"}[c.memory]
+        e = self.evaluation
+        name = policy_name(self.agent_config)
         if e.stop_detector is not None:
             return f"{name} + {NearProbability.describe(e.stop_above)}"
         return name if e.stop_below is None else f"{name} + {DistanceSignal.describe(e.stop_below)}"
@@ -82,18 +80,9 @@ class PolicyEvaluation:
         e = self.evaluation
         self._eval_split = split
         self._eval_env = ImageNavEnv(self._eval_config(split))
-        self._eval_agent = PolicyAgent(self.agent, greedy=e.greedy, seed=e.seed)
-        if e.stop_below is not None:
-            if self.agent.bearing is None:
-                raise ValueError("evaluation.stop_below: the policy reads no goal-bearing "
-                                 "network (model.bearing_checkpoint) to predict the distance")
-            self._eval_agent = NearGoalStop(self._eval_agent, self.agent.bearing, e.stop_below)
-        if e.stop_detector is not None:
-            det = load_near_goal_net(e.stop_detector)
-            c = self.agent_config
-            check_detector(det, c.views, c.size, self._eval_env.config.success_distance,
-                           "evaluation.stop_detector")
-            self._eval_agent = NearGoalStop(self._eval_agent, det, e.stop_above)
+        self._eval_agent = policy_agent(self.agent, e.greedy, e.seed, e.stop_below,
+                                        e.stop_detector, e.stop_above,
+                                        self._eval_env.config.success_distance)
         self._eval_results: list[dict] = []
 
     def _eval_step(self, position: int, batch_idx: int) -> None:
@@ -115,11 +104,8 @@ class PolicyEvaluation:
         out = run_dir(self.trainer) / ("test" if self.trainer.testing else "validate")
         e = self.evaluation
         shard = {"shard": [e.shard, e.num_shards]} if e.num_shards > 1 else {}
-        write_json_atomic(out / "episodes.json", {"split": split, "method": self.method_name(),
-                                                  **shard, "episodes": results})
-        text = markdown({self.method_name(): table})
-        (out / "table.md").parent.mkdir(parents=True, exist_ok=True)
-        (out / "table.md").write_text(text)
+        write_results(out, split, self.method_name(), results, (e.shard, e.num_shards))
+        text = (out / "table.md").read_text()
         pics = {"trajectories_png": str(best_and_worst(results, out / "trajectories.png"))}
         if self.agent_config.memory != "none":
             pics["memory_png"] = str(memory_over_episodes(results, out / "memory.png"))

@@ -20,7 +20,7 @@ from memnav.recipes.compose import compose, set_dotted
 from memnav.recipes.manifest import digest, read_manifest
 from memnav.recipes.recipe import Recipe, fill, load_recipe
 
-PLAN_VERSION = 1
+PLAN_VERSION = 2  # 2: test and baselines stages run `memnav.eval run`
 """Bumped when a stage kind's execution changes what its outputs are."""
 OUTPUTS = {"fit": ("best", "last"), "test": ("episodes",), "blind": ("blind",),
            "check": ("check",)}
@@ -140,7 +140,7 @@ def resolve(recipe: Recipe | str | Path, seed: int, out: str | Path,
             inputs = {"ckpt_path": (raw["of"], "last")}
             resolved = {"protocol": _protocol(raw, where)}
             if spec.kind == "test":
-                resolved.update(overrides=raw.get("overrides") or {},
+                resolved.update(options=raw.get("options") or {},
                                 shards=int(raw.get("shards", 1)))
             else:
                 resolved["sample"] = bool(raw.get("sample", False))

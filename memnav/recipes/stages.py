@@ -5,10 +5,11 @@
   ``best`` (the best checkpoint, else the last) and ``last``. A stage cut short (killed, a
   crash) resumes from its newest ``last.ckpt`` into a new attempt directory
   (``attempt0``, ``attempt1``, ...: Lightning deletes a reused directory's ``metrics.csv``).
-- ``test``: ``python -m memnav.lit test`` (``validate`` on a val protocol) of a fit stage's
-  last checkpoint with its config, on a protocol (``configs/eval/``), as ``shards``
-  parallel processes over whole houses; output ``episodes``, the shards pooled.
-- ``baselines``: ``python -m memnav.eval baselines`` on a protocol; one output per method.
+- ``test``: ``python -m memnav.eval run --agent policy:CKPT`` of a fit stage's last
+  checkpoint on a protocol (``configs/eval/``), ``shards`` processes over whole houses
+  (``options``: more flags of ``run``, e.g. ``device: cuda``); output ``episodes``, pooled.
+- ``baselines``: ``python -m memnav.eval run`` for each method on a protocol; one output per
+  method.
 - ``blind``: ``python -m memnav.eval blind``: the best blind walkers of the protocol's
   episodes (``blind``).
 - ``check``: ``python -m memnav.eval heldout``: a fit stage's last checkpoint against the
@@ -167,9 +168,12 @@ def _protocol(stage: PlannedStage) -> Protocol:
                        "difficulties": tuple(stage.spec["protocol"]["difficulties"])})
 
 
-def _shard_env(shards: int) -> dict | None:
-    # one thread per process when the shards share the cores
-    return {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"} if shards > 1 else None
+def _protocol_file(stage: PlannedStage) -> Path:
+    """The stage's protocol as a file in its directory: the very one of its key."""
+    path = stage.dir / f"{stage.spec['protocol']['name']}.yaml"
+    path.write_text(yaml.safe_dump({k: v if not isinstance(v, tuple) else list(v) for k, v in
+                                    _protocol(stage).key().items()}, sort_keys=False))
+    return path
 
 
 def _pool(files: list[Path], out: Path, log: Path) -> None:
@@ -177,40 +181,41 @@ def _pool(files: list[Path], out: Path, log: Path) -> None:
            "--out", str(out)]], log, echo=False)
 
 
+def _run_flags(options: dict) -> list[str]:
+    """``memnav.eval run``'s flags: ``{"size": 64, "sample": True}`` -> ``--size 64 --sample``."""
+    flags = []
+    for k, v in options.items():
+        flag = "--" + k.replace("_", "-")
+        flags += ([flag] if v else []) if isinstance(v, bool) else [flag, str(v)]
+    return flags
+
+
+def _eval_run(stage: PlannedStage, agent: str, out: Path, options: dict, log: Path,
+              echo: bool) -> Path:
+    """``python -m memnav.eval run``: ``agent`` on the stage's protocol in ``shards`` processes;
+    its pooled episodes (trajectories dropped) become ``out``."""
+    run = out.with_suffix("")  # e.g. DIR/sptm.json's run in DIR/sptm/
+    _run([[sys.executable, "-m", "memnav.eval", "run", "--agent", agent,
+           "--protocol", str(_protocol_file(stage)), "--protocol-name",
+           stage.spec["protocol"]["name"], "--workers", str(stage.spec["shards"]),
+           "--out", str(run), *_run_flags(options)]], log, echo)
+    _pool([run / "episodes.json"], out, log)
+    return out
+
+
 def _test(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, echo: bool
           ) -> tuple[dict[str, Path], dict]:
-    producer = plan.stage(stage.inputs["ckpt_path"][0])
-    protocol, n = _protocol(stage), stage.spec["shards"]
-    cmds = [[sys.executable, "-m", "memnav.lit", protocol.subcommand, "--config",
-             str(producer.dir / "config.yaml"), "--ckpt_path", str(inputs["ckpt_path"]),
-             *protocol.lit_overrides(), *_flags(stage.spec["overrides"]),
-             "--model.evaluation.shard", str(k), "--model.evaluation.num_shards", str(n),
-             "--trainer.logger.init_args.save_dir", str(stage.dir),
-             "--trainer.logger.init_args.name", "", "--trainer.logger.init_args.version",
-             f"shard{k}"] for k in range(n)]
-    _run(cmds, log, echo, _shard_env(n))
-    files = [f for k in range(n) for f in sorted((stage.dir / f"shard{k}").glob("*/episodes.json"))]
-    if len(files) != n:
-        raise StageFailed(f"stage {stage.name}: expected {n} shard episode files, found "
-                          f"{len(files)} under {stage.dir}")
-    _pool(files, stage.dir / "episodes.json", log)
-    return {"episodes": stage.dir / "episodes.json"}, {}
+    return {"episodes": _eval_run(stage, f"policy:{inputs['ckpt_path']}",
+                                  stage.dir / "episodes.json", stage.spec["options"], log,
+                                  echo)}, {}
 
 
 def _baselines(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, echo: bool
                ) -> tuple[dict[str, Path], dict]:
-    protocol, n, methods = _protocol(stage), stage.spec["shards"], stage.spec["methods"]
-    cmds = [[sys.executable, "-m", "memnav.eval", "baselines", *protocol.eval_flags(),
-             "--methods", *methods, *_flags(stage.spec["options"]),
-             *_flags({k: str(v) for k, v in inputs.items()}),
-             "--shard", str(k), "--num-shards", str(n), "--out", str(stage.dir / f"shard{k}")]
-            for k in range(n)]
-    _run(cmds, log, echo, _shard_env(n))
-    outputs = {}
-    for m in methods:
-        outputs[m] = stage.dir / f"{m}.json"
-        _pool([stage.dir / f"shard{k}" / m / "episodes.json" for k in range(n)], outputs[m], log)
-    return outputs, {}
+    options = {**stage.spec["options"], **{k: str(v) for k, v in inputs.items()},
+               "workdir": str(stage.dir)}
+    return {m: _eval_run(stage, m, stage.dir / f"{m}.json", options, log, echo)
+            for m in stage.spec["methods"]}, {}
 
 
 def _blind(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, echo: bool
@@ -229,14 +234,14 @@ def _stamp(path: Path, provenance: dict) -> None:
 
     data = json.loads(path.read_text())
     if isinstance(data, dict) and "episodes" in data:
-        write_episodes(path, {**data, "provenance": provenance}, data["episodes"])
+        # what the file says of itself (agent, checkpoint, protocol) and the recipe's part
+        write_episodes(path, {**data, "provenance": {**(data.get("provenance") or {}),
+                                                     **provenance}}, data["episodes"])
 
 
 def _check(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, echo: bool
            ) -> tuple[dict[str, Path], dict]:
-    protocol = stage.dir / f"{stage.spec['protocol']['name']}.yaml"  # the very one of the key
-    protocol.write_text(yaml.safe_dump({k: v if not isinstance(v, tuple) else list(v) for k, v in
-                                        _protocol(stage).key().items()}, sort_keys=False))
+    protocol = _protocol_file(stage)
     out = stage.dir / "check.json"
     _run([[sys.executable, "-m", "memnav.eval", "heldout", "--ckpt", str(inputs["ckpt_path"]),
            "--protocol", str(protocol), "--out", str(out), "--pictures",
