@@ -117,9 +117,11 @@ def test_cpu_config_matches_the_embedded_default():
 
 
 def test_main_job_recipe_reduced(tmp_path):
-    """The main job's recipe (``configs/recipes/main.yaml``: stage 1 -> imitation -> PPO
-    fine-tuning -> held-out check), each stage cut to seconds by a recipe extending it: the
-    stages hand their checkpoints on and the run record's summary has the check's fields."""
+    """The main job's recipe (``configs/recipes/main.yaml``: stage 1 -> goal perception ->
+    imitation -> PPO fine-tuning -> held-out check), each stage cut to seconds by a recipe
+    extending it: the stages hand their checkpoints on, the imitation stage reuses the
+    perception stage's expert episodes, and the run record's summary has the check's
+    fields."""
     import yaml
 
     recipe = tmp_path / "main_tiny.yaml"
@@ -130,6 +132,14 @@ def test_main_job_recipe_reduced(tmp_path):
             "data.size": 32, "data.batch_size": 16, "trainer.max_epochs": 1,
             "trainer.limit_train_batches": 2, "pictures.n_points": 40, "pictures.references": 2,
             "data.cache_dir": str(tmp_path / "cache")}},
+        "perception": {"overrides": {
+            "model.perception.episodes": 4, "model.perception.collect_workers": 2,
+            "model.perception.data_root": "${out}/expert", "model.perception.size": 32,
+            "model.perception.input_size": None, "model.perception.hidden": 32,
+            "model.perception.batch_size": 8, "model.perception.steps_per_epoch": 4,
+            "model.perception.val_scenes": 1, "model.perception.val_episodes_per_scene": 2,
+            "model.perception.val_frames": 16, "model.perception.near_val_scenes": 0,
+            "model.task.train_scenes": 1, "model.task.max_steps": 20, "trainer.max_epochs": 1}},
         "imitation": {"overrides": {
             "model.imitation.episodes": 4, "model.imitation.dagger_episodes": 2,
             "model.imitation.epochs_per_round": 1, "model.imitation.collect_workers": 2,
@@ -164,6 +174,10 @@ def test_main_job_recipe_reduced(tmp_path):
     for name in ("trajectories", "panoramas"):  # the pictures, and where they are said to be
         picture = Path(summary["heldout_pictures"][name])
         assert picture.stat().st_size > 1000 and str(picture) in proc.stdout
+    il_log = (Path(stages["imitation"]["dir"]) / "log.txt").read_text()
+    assert "4 resumed from disk" in il_log  # the perception stage's episodes
+    assert stages["perception"]["best"] in (Path(stages["finetune"]["dir"]) / "config.yaml"
+                                            ).read_text()
     il = json.loads((Path(stages["imitation"]["dir"]) / "attempt0" / "summary.json").read_text())
     assert [p["round"] for p in il["imitation_curve"]] == [0, 1]
     ft = json.loads((Path(stages["finetune"]["dir"]) / "attempt0" / "summary.json").read_text())
@@ -174,4 +188,4 @@ def test_main_job_recipe_reduced(tmp_path):
     # again: every stage is reused
     again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            timeout=300, cwd=ROOT)
-    assert again.returncode == 0 and again.stdout.count("(cached)") == 4, again.stdout[-2000:]
+    assert again.returncode == 0 and again.stdout.count("(cached)") == 5, again.stdout[-2000:]

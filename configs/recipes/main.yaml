@@ -1,10 +1,14 @@
 # The main job (`python -m memnav.lit fit` with no arguments, `make fit`) at CPU scale: stage 1
-# (the CPU default cut to 2 epochs) -> behaviour cloning of the shortest-path expert with one
-# DAgger round into the episodic-memory policy reading stage 1's frozen network -> PPO
-# fine-tuning with a critic warm-up -> the held-out check against the best blind walker
-# (configs/eval/heldout48.yaml). The embedded defaults are memnav/lit/default*.yaml.
-description: the main job (CPU; imitation + DAgger, PPO fine-tuning, held-out check)
-additions: [imitation + DAgger]
+# (the CPU rows' stage 1: the CPU default cut to 2 epochs) -> goal perception (bearing,
+# distance and near-goal from one network, on 400 expert episodes, 4 minutes of training) ->
+# behaviour cloning of the shortest-path expert on those 400 episodes with one DAgger round
+# of 200, into the RL-baseline policy reading stage 1's frozen network and the perception
+# network -> 4 minutes of PPO fine-tuning on easy to hard episodes with a failed-STOP cost ->
+# the held-out check against the best blind walker (configs/eval/heldout96.yaml: 96
+# easy/medium test episodes). 22 min 19 s fresh on a 2-core VM, 8.3 % against the blind
+# walker's 6.2 % (docs/log/2026-12-22-recipes.md): the 20-minute target is not met.
+description: the main job (CPU; goal perception, imitation + DAgger, PPO fine-tuning, held-out check)
+additions: [imitation + DAgger, goal-perception network, fine-tuning on hard episodes with a failed-STOP cost]
 seeds: [0]
 stages:
   stage1:
@@ -12,21 +16,38 @@ stages:
     defaults: [memnav/lit/default.yaml]
     overrides: {trainer.max_epochs: 2}
     seeded: false
+  perception:
+    kind: fit
+    defaults: [configs/perception/cpu.yaml]
+    overrides: {model.perception.episodes: 400, model.perception.data_root: "${out}/expert_data",
+                model.perception.near_data_root: "${out}/near_goal_data",
+                trainer.max_time: "00:00:04:00"}
+    inputs: {model.perception.stage1_checkpoint: stage1.best}
+    seeded: false
   imitation:
     kind: fit
-    defaults: [memnav/lit/default_il.yaml]
-    overrides: {model.imitation.data_root: "${out}/expert_data"}
+    defaults: [configs/il/cpu.yaml, configs/ppo/variants/rl_baseline.yaml, configs/il/bearing_cpu.yaml,
+               configs/il/near_goal_input_cpu.yaml]
+    overrides: {model.imitation.data_root: "${out}/expert_data", model.imitation.episodes: 400,
+                model.imitation.dagger_rounds: 1, model.imitation.dagger_episodes: 200}
     inputs:
       model.model.reachability_checkpoint: stage1.best
       model.model.encoder_checkpoint: stage1.best
+      model.model.bearing_checkpoint: perception.best
+      model.model.near_goal_checkpoint: perception.best
   finetune:
     kind: fit
-    defaults: [memnav/lit/default_ppo.yaml]
+    defaults: [configs/ppo/cpu.yaml, configs/ppo/variants/rl_baseline.yaml, configs/il/finetune_cpu.yaml,
+               configs/il/finetune_bearing_cpu.yaml, configs/il/finetune_hard_cpu.yaml,
+               configs/il/near_goal_input_cpu.yaml]
+    overrides: {trainer.max_steps: -1, trainer.max_time: "00:00:04:00"}
     inputs:
       model.init_checkpoint: imitation.last
       model.model.reachability_checkpoint: stage1.best
       model.model.encoder_checkpoint: stage1.best
+      model.model.bearing_checkpoint: perception.best
+      model.model.near_goal_checkpoint: perception.best
   check:
     kind: check
     of: finetune
-    protocol: heldout48
+    protocol: heldout96

@@ -5,8 +5,8 @@ with ``ReachabilityData`` for stage 1, ``memnav.lit.imitation.ImitationModule`` 
 ``memnav.lit.ppo.PPOModule`` for stage 2, and ``memnav.lit.bearing.BearingModule`` for the
 goal-bearing network, which build their own environments). ``fit`` with no arguments runs
 the main job, recipe ``main`` (``configs/recipes/main.yaml``, ``memnav.recipes.main_job``):
-stage 1 (``memnav/lit/default.yaml``), the imitation stage (``default_il.yaml``), PPO
-fine-tuning (``default_ppo.yaml``) and the held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them.
+stage 1 (``memnav/lit/default.yaml``), goal perception, imitation, PPO fine-tuning and the
+held-out check; ``fit`` with overrides but no ``--config`` runs stage 1's default with them.
 Configs compose: ``--config configs/reachability.yaml --config configs/trainer/ddp.yaml``.
 
 A bad input — an unknown or mistyped option, a missing or wrong checkpoint, a value a
