@@ -65,6 +65,20 @@ def _env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-steps", type=int, default=500, help="episode step limit")
 
 
+def _agent_args(p: argparse.ArgumentParser) -> None:
+    """How the baselines act (``memnav.eval.run.AgentOptions``): ``run`` and ``baselines``."""
+    p.add_argument("--forward-steps", type=int, default=10, help="forward: steps before STOP")
+    p.add_argument("--reachability-checkpoint", default=None, help="sptm: a stage-1 checkpoint")
+    p.add_argument("--sptm-explore-steps", type=int, default=2000, help="paper: 10000")
+    p.add_argument("--sptm-subsample", type=int, default=5, help="paper: 1")
+    p.add_argument("--bearing-checkpoint", default=None,
+                   help="bearing: a bearing or perception checkpoint")
+    p.add_argument("--bearing-stop-distance", type=float, default=1.0,
+                   help="bearing: STOP under this predicted distance (m)")
+    p.add_argument("--bearing-turn-threshold", type=float, default=15.0,
+                   help="bearing: turn, not walk, beyond this predicted bearing (degrees)")
+
+
 def _env_config(args, render: bool = True):
     from memnav.envs.render import CameraConfig
     from memnav.eval.harness import eval_config
@@ -81,14 +95,6 @@ def _env(args, render: bool = True):
     return ImageNavEnv(_env_config(args, render))
 
 
-def _reach_net(path: str | None):
-    if not path:
-        raise SystemExit("sptm needs --reachability-checkpoint (a stage-1 checkpoint)")
-    from memnav.models.reachability import load_reachability_net
-
-    return load_reachability_net(path)
-
-
 def _agent(name: str, args):
     from memnav.eval.protocol import Protocol
     from memnav.eval.run import _baseline
@@ -101,7 +107,7 @@ def _options(args):
     from memnav.eval.run import AgentOptions
 
     return AgentOptions(**{k: getattr(args, k) for k in AgentOptions.__dataclass_fields__
-                           if k != "extra" and hasattr(args, k)})
+                           if hasattr(args, k)})
 
 
 def run(args) -> Path:
@@ -109,10 +115,6 @@ def run(args) -> Path:
     from memnav.eval.run import run as run_protocol, run_shard
 
     protocol = load_protocol(args.protocol)
-    if args.protocol_name:
-        from dataclasses import replace
-
-        protocol = replace(protocol, name=args.protocol_name)
     try:
         extra = json.loads(args.provenance)
         assert isinstance(extra, dict)
@@ -123,7 +125,7 @@ def run(args) -> Path:
                          args.num_shards, extra, args.device)
     else:
         path = run_protocol(args.agent, protocol, args.out, _options(args), args.workers, extra,
-                   args.device)
+                            args.device)
     print((Path(args.out) / "table.md").read_text())
     print(f"{path}: {protocol.name}, {args.agent}")
     return path
@@ -434,7 +436,6 @@ def main(argv: list[str] | None = None) -> None:
     r.add_argument("--agent", required=True,
                    help="policy:CKPT | sptm | forward | random | oracle | blind | bearing")
     r.add_argument("--protocol", required=True, help="a name in configs/eval/ or a path")
-    r.add_argument("--protocol-name", default=None, help=argparse.SUPPRESS)  # a shard's
     r.add_argument("--out", required=True, help="folder: episodes.json, table.md, summary.json")
     r.add_argument("--workers", type=int, default=1,
                    help="processes over whole houses (one per core), pooled")
@@ -446,36 +447,18 @@ def main(argv: list[str] | None = None) -> None:
     r.add_argument("--views", type=int, default=4, help="baselines: views per panorama")
     r.add_argument("--size", type=int, default=64, help="baselines: pixels per view side")
     r.add_argument("--sample", action="store_true", help="a policy samples its actions")
-    r.add_argument("--forward-steps", type=int, default=10, help="forward: steps before STOP")
-    r.add_argument("--reachability-checkpoint", default=None, help="sptm: a stage-1 checkpoint")
-    r.add_argument("--sptm-explore-steps", type=int, default=2000, help="paper: 10000")
-    r.add_argument("--sptm-subsample", type=int, default=5, help="paper: 1")
-    r.add_argument("--bearing-checkpoint", default=None,
-                   help="bearing: a bearing or perception checkpoint")
-    r.add_argument("--bearing-stop-distance", type=float, default=1.0,
-                   help="bearing: STOP under this predicted distance (m)")
-    r.add_argument("--bearing-turn-threshold", type=float, default=15.0,
-                   help="bearing: turn, not walk, beyond this predicted bearing (degrees)")
+    _agent_args(r)
     r.add_argument("--workdir", default=None, help="sptm: its walks' cache (default: --out)")
     b = sub.add_parser("baselines", help="random / forward / oracle / SPTM on a split")
     _env_args(b)
     b.add_argument("--methods", nargs="+", default=list(BASELINES), choices=METHODS)
     b.add_argument("--out", default="runs/eval/baselines")
-    b.add_argument("--forward-steps", type=int, default=10, help="forward-only: steps before STOP")
-    b.add_argument("--reachability-checkpoint", default=None, help="stage-1 checkpoint (SPTM)")
-    b.add_argument("--sptm-explore-steps", type=int, default=2000, help="paper: 10000")
-    b.add_argument("--sptm-subsample", type=int, default=5, help="paper: 1")
+    _agent_args(b)
     b.add_argument("--shard", type=int, default=0,
                    help="run this shard's houses only (0 .. --num-shards - 1)")
     b.add_argument("--num-shards", type=int, default=1,
                    help="split the houses into this many contiguous shards, e.g. one process "
                         "per core; `table` pools the shards' episodes.json into the whole set")
-    b.add_argument("--bearing-checkpoint", default=None,
-                   help="goal-bearing network (scripts/probe_goal_bearing.py --save)")
-    b.add_argument("--bearing-stop-distance", type=float, default=1.0,
-                   help="bearing: STOP under this predicted distance (m)")
-    b.add_argument("--bearing-turn-threshold", type=float, default=15.0,
-                   help="bearing: turn, not walk, beyond this predicted bearing (degrees)")
     t = sub.add_parser("table", help="one table from several episodes.json")
     t.add_argument("--episodes", nargs="+", required=True, metavar="NAME=PATH",
                    help="one row per NAME; a NAME given more than once pools its files' "

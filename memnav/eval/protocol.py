@@ -53,6 +53,17 @@ class Protocol:
                 "--model.evaluation.max_steps", str(self.max_steps),
                 "--model.evaluation.seed", str(self.seed)]
 
+    def write(self, folder: Path) -> Path:
+        """This protocol as ``folder/NAME.yaml`` (its fields; the file's stem is its name):
+        what another process reads back with ``load_protocol``."""
+        import yaml
+
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{self.name}.yaml"
+        path.write_text(yaml.safe_dump({k: list(v) if isinstance(v, tuple) else v
+                                        for k, v in self.key().items()}, sort_keys=False))
+        return path
+
     def eval_flags(self) -> list[str]:
         return ["--split", self.split, "--scenes", str(self.scenes), "--episodes-per-scene",
                 str(self.episodes_per_scene), "--difficulties", *self.difficulties,

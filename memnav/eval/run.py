@@ -22,9 +22,8 @@ import json
 import os
 import subprocess
 import sys
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
 from memnav.atomic import write_json_atomic
 from memnav.envs.render import CameraConfig
@@ -61,8 +60,19 @@ class AgentOptions:
     """bearing: turn, not walk, beyond this predicted bearing (degrees)."""
     workdir: str | None = None
     """sptm: where its exploration walks are cached (default: beside the output)."""
-    extra: dict[str, Any] = field(default_factory=dict)
-    """Unused by the agents; kept in the provenance (what the caller wants recorded)."""
+
+
+def run_flags(options: dict) -> list[str]:
+    """``run``'s command-line flags for ``options``: ``{"size": 64, "sample": True,
+    "workdir": None}`` -> ``--size 64 --sample`` (False and None: left out)."""
+    flags = []
+    for k, v in options.items():
+        flag = "--" + k.replace("_", "-")
+        if isinstance(v, bool):
+            flags += [flag] if v else []
+        elif v is not None:
+            flags += [flag, str(v)]
+    return flags
 
 
 def parse_agent(text: str) -> tuple[str, str | None]:
@@ -226,23 +236,14 @@ def run(agent: str, protocol: Protocol, out: str | Path, opts: AgentOptions | No
         return run_shard(agent, protocol, out, opts, 0, 1, extra, device)
     parse_agent(agent)  # a bad name fails before any process starts
     workers = min(workers, protocol.scenes)
-    spec = out / "protocol.yaml"
-    out.mkdir(parents=True, exist_ok=True)
-    import yaml
-
-    spec.write_text(yaml.safe_dump({k: list(v) if isinstance(v, tuple) else v
-                                    for k, v in protocol.key().items()}, sort_keys=False))
-    opts = opts or AgentOptions()
-    flags = [f"--{k.replace('_', '-')}={v}" for k, v in vars(opts).items()
-             if k not in ("extra", "sample") and v is not None]
-    flags += ["--sample"] if opts.sample else []
+    spec = protocol.write(out)  # OUT/NAME.yaml: the shards read the same protocol, by name
+    flags = run_flags(asdict(opts or AgentOptions()))
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}  # one core each
     procs = [subprocess.Popen(
         [sys.executable, "-m", "memnav.eval", "run", "--agent", agent, "--protocol", str(spec),
-         "--protocol-name", protocol.name, "--shard", str(k), "--num-shards", str(workers),
-         "--out", str(out / f"shard{k}"), "--device", device, *flags,
-         "--provenance", json.dumps(extra or {})], env=env, stdout=log, stderr=log)
-        for k in range(workers)]
+         "--shard", str(k), "--num-shards", str(workers), "--out", str(out / f"shard{k}"),
+         "--device", device, *flags, "--provenance", json.dumps(extra or {})],
+        env=env, stdout=log, stderr=log) for k in range(workers)]
     codes = [p.wait() for p in procs]
     failed = [k for k, c in enumerate(codes) if c]
     if failed:

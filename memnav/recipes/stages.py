@@ -170,10 +170,7 @@ def _protocol(stage: PlannedStage) -> Protocol:
 
 def _protocol_file(stage: PlannedStage) -> Path:
     """The stage's protocol as a file in its directory: the very one of its key."""
-    path = stage.dir / f"{stage.spec['protocol']['name']}.yaml"
-    path.write_text(yaml.safe_dump({k: v if not isinstance(v, tuple) else list(v) for k, v in
-                                    _protocol(stage).key().items()}, sort_keys=False))
-    return path
+    return _protocol(stage).write(stage.dir)
 
 
 def _pool(files: list[Path], out: Path, log: Path) -> None:
@@ -181,24 +178,16 @@ def _pool(files: list[Path], out: Path, log: Path) -> None:
            "--out", str(out)]], log, echo=False)
 
 
-def _run_flags(options: dict) -> list[str]:
-    """``memnav.eval run``'s flags: ``{"size": 64, "sample": True}`` -> ``--size 64 --sample``."""
-    flags = []
-    for k, v in options.items():
-        flag = "--" + k.replace("_", "-")
-        flags += ([flag] if v else []) if isinstance(v, bool) else [flag, str(v)]
-    return flags
-
-
 def _eval_run(stage: PlannedStage, agent: str, out: Path, options: dict, log: Path,
               echo: bool) -> Path:
     """``python -m memnav.eval run``: ``agent`` on the stage's protocol in ``shards`` processes;
     its pooled episodes (trajectories dropped) become ``out``."""
+    from memnav.eval.run import run_flags  # here: `show` stays free of the renderer's imports
+
     run = out.with_suffix("")  # e.g. DIR/sptm.json's run in DIR/sptm/
     _run([[sys.executable, "-m", "memnav.eval", "run", "--agent", agent,
-           "--protocol", str(_protocol_file(stage)), "--protocol-name",
-           stage.spec["protocol"]["name"], "--workers", str(stage.spec["shards"]),
-           "--out", str(run), *_run_flags(options)]], log, echo)
+           "--protocol", str(_protocol_file(stage)), "--workers", str(stage.spec["shards"]),
+           "--out", str(run), *run_flags(options)]], log, echo)
     _pool([run / "episodes.json"], out, log)
     return out
 
