@@ -298,3 +298,37 @@ def test_final_value_sees_the_final_observation_in_memory(stage1):
     real = agent.value(s, {"rgb": final, "goal": goal})
     assert v.shape == (1,) and torch.allclose(v, real[1:], atol=1e-5)
     assert not torch.allclose(v, before[1:], atol=1e-5)
+
+
+def test_a_training_encoders_goal_features_are_cached_until_its_weights_change():
+    """Acting in training mode with a trainable encoder and no augmentation encodes each goal
+    once until an optimiser step; the logits are those of encoding it every step."""
+    torch.manual_seed(0)
+    agent = MemoryAgent(AgentConfig(backbone="small", size=16, hidden=32, head_hidden=32,
+                                    augment=False)).train()
+    g = torch.Generator().manual_seed(3)
+    pano = lambda: torch.randint(0, 256, (2, 4, 16, 16, 3), dtype=torch.uint8, generator=g)  # noqa
+    goal = pano()
+    calls = []
+    agent.policy.encoder.register_forward_hook(lambda m, i, o: calls.append(len(i[0])))
+    opt = torch.optim.Adam(agent.policy.parameters(), lr=1e-2)
+    s, ref = agent.begin(2), agent.begin(2)
+    for step in range(4):
+        rgb = pano()
+        agent.observe(s, rgb, torch.tensor([step == 0, step == 0]))
+        agent.observe(ref, rgb, torch.tensor([step == 0, step == 0]))
+        calls.clear()
+        out = agent.act(s, {"rgb": rgb, "goal": goal}, greedy=True)
+        # the goal once at the first step and after the weights changed, else never
+        assert calls == ([2, 2] if step in (0, 2) else [2])
+        with torch.no_grad():  # the reference: the policy encoding both panoramas itself
+            x = agent.policy_inputs(rgb, goal)
+            logits, values, ref.state, _ = agent.policy(*x[:2], ref.prev_action, ref.state,
+                                                        ref.not_done, features=x[2])
+        ref.prev_action, ref.not_done = out.actions, torch.ones(2)
+        assert torch.allclose(out.logits, logits, atol=1e-5)
+        assert torch.allclose(out.values, values, atol=1e-5)
+        if step == 1:  # an update between steps: the cached goal features are stale
+            agent.policy(rgb, goal, out.prev_action, agent.policy.initial_state(2),
+                         torch.ones(2))[1].sum().backward()
+            opt.step()

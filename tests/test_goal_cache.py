@@ -27,3 +27,31 @@ def test_goal_cache_recomputes_only_changed_rows():
     seen.clear()
     cache(goals[:2])
     assert seen == [2]
+
+
+def test_a_changed_stamp_recomputes_every_row():
+    from memnav.models.goal_cache import weights_stamp
+
+    net = torch.nn.Linear(4, 2)
+    cache = GoalCache(net, lambda: weights_stamp(net))
+    goals = torch.randn(3, 4)
+    before = cache(goals)
+    assert torch.equal(cache(goals), before)
+    stamps = [weights_stamp(net)]
+    for foreach in (False, True):  # an optimiser step, either implementation
+        opt = torch.optim.Adam(net.parameters(), lr=0.1, foreach=foreach)
+        net(goals).sum().backward()
+        opt.step()
+        stamps.append(weights_stamp(net))
+        with torch.no_grad():
+            assert torch.allclose(cache(goals), net(goals))
+    net.load_state_dict({k: v + 1 for k, v in net.state_dict().items()})
+    stamps.append(weights_stamp(net))
+    with torch.no_grad():
+        assert torch.allclose(cache(goals), net(goals))
+    assert len(set(stamps)) == len(stamps)
+    stale = GoalCache(net)  # without a stamp the cache keeps the values it computed
+    first = stale(goals).detach().clone()
+    with torch.no_grad():
+        net.weight.add_(1.0)
+        assert torch.equal(stale(goals), first) and not torch.allclose(first, net(goals))

@@ -27,6 +27,25 @@ def test_encoder_shapes(backbone, norm):
     assert isinstance(PanoramaEncoder("small").backbone, SmallCNN)
 
 
+@pytest.mark.parametrize("backbone", ["resnet18", "small"])
+def test_channels_last_equals_nchw(backbone):
+    """The channels-last convolutions give NCHW's features and gradients up to rounding."""
+    torch.manual_seed(0)
+    enc = PanoramaEncoder(backbone, "group", "none")
+    x = _pano(v=4, h=32, w=32)
+    out = {}
+    for layout in (True, False):
+        enc.backbone.channels_last = layout
+        enc.zero_grad()
+        f = enc(x)
+        f.square().sum().backward()
+        out[layout] = f.detach(), [q.grad.clone() for q in enc.parameters()]
+    (fa, ga), (fb, gb) = out[True], out[False]
+    assert torch.allclose(fa, fb, rtol=1e-4, atol=1e-5)
+    for a, b in zip(ga, gb):
+        assert torch.allclose(a, b, rtol=1e-3, atol=1e-5 * b.abs().max().item())
+
+
 def test_sum_aggregation_is_rotation_invariant():
     enc = PanoramaEncoder("small", "group", "sum").eval()
     x = _pano()

@@ -1,6 +1,8 @@
+import pytest
 import torch
 
 from memnav.bench.attention import multihead_reference
+from memnav.models import policy
 from memnav.models.policy import ActorCritic, MemoryAttention, PolicyConfig, SlotTable
 
 SMALL = dict(backbone="small", hidden=64, action_embed=8, memory_dim=16, d_model=32,
@@ -65,7 +67,9 @@ def test_attention_over_a_slot_table_equals_multihead_attention_over_the_slots()
     assert torch.all(w[~table.valid] == 0) and torch.allclose(w[0], torch.zeros(s))
 
 
-def test_sequence_recompute_equals_step_by_step():
+@pytest.mark.parametrize("pack_after", [1, 100])  # packed, and one call per stretch
+def test_sequence_recompute_equals_step_by_step(pack_after, monkeypatch):
+    monkeypatch.setattr(policy, "PACK_AFTER", pack_after)
     torch.manual_seed(0)
     net = ActorCritic(PolicyConfig(**SMALL, memory=True)).eval()
     t, b = 9, 3
@@ -86,6 +90,24 @@ def test_sequence_recompute_equals_step_by_step():
     assert torch.allclose(seq_values, torch.stack(values), atol=1e-5)
     for x, y in zip(seq_state, state):
         assert torch.allclose(x, y, atol=1e-5)
+    # and the same gradients (the sequence runs as packed stretches, one LSTM call)
+    grads = []
+    for whole in (True, False):
+        net.zero_grad()
+        if whole:
+            out = net(rgb, goal, prev, state0, nd, mem)[:2]
+        else:
+            state, out = state0, ([], [])
+            for k in range(t):
+                lg, v, state, _ = net(rgb[k], goal[k], prev[k], state, nd[k],
+                                      tuple(m[k] for m in mem))
+                out[0].append(lg)
+                out[1].append(v)
+            out = tuple(torch.stack(o) for o in out)
+        (out[0].square().sum() + out[1].sum()).backward()
+        grads.append([q.grad.clone() for q in net.lstm.parameters()])
+    for x, y in zip(*grads):
+        assert torch.allclose(x, y, rtol=1e-4, atol=1e-6)
 
 
 def test_episode_start_resets_the_lstm():
@@ -126,3 +148,37 @@ def test_goal_score_is_read_and_required():
     assert torch.allclose(step[1], near[1][0], atol=1e-6)  # one step = first step of a sequence
     with pytest.raises(ValueError, match="goal_score"):
         net(rgb, goal, prev, state, nd)
+
+
+def test_each_run_of_a_goal_is_encoded_once_with_the_same_features_and_gradients():
+    """A sequence's goals go through the encoder once per run (an episode's fixed goal in one
+    env's column), in the observations' call; features and gradients are those of encoding
+    every step's goal."""
+    torch.manual_seed(0)
+    net = ActorCritic(PolicyConfig(**SMALL))
+    t, b = 7, 3
+    rgb, _, prev, nd, _ = _batch(t=t, b=b)
+    g = _batch(t=3, b=b, seed=1)[0]
+    runs = [0, 0, 1, 1, 1, 2, 0]  # a column may come back to an earlier goal: a new run
+    goal = torch.stack([g[k] for k in runs])
+    goal[2, 1] = g[0, 1]  # env 1 keeps its first goal one step longer
+    calls = []
+    net.encoder.register_forward_hook(lambda m, i, o: calls.append(len(i[0])))
+    state = net.initial_state(b)
+    grads = {}
+    for dedup in (True, False):
+        net.zero_grad()
+        calls.clear()
+        if dedup:
+            out = net(rgb, goal, prev, state, nd)
+        else:  # every step's goal, as given features
+            feats = tuple(net.encode_views(x.flatten(0, 1)).view(t, b, 4, -1) for x in (rgb, goal))
+            out = net(rgb, goal, prev, state, nd, features=feats)
+        (out[0].square().sum() + out[1].sum()).backward()
+        grads[dedup] = out[0].detach(), [q.grad.clone() for q in net.parameters()], list(calls)
+    (la, ga, ca), (lb, gb, cb) = grads[True], grads[False]
+    assert ca == [t * b + 4 * b]  # one call: 21 observations and 4 runs per column
+    assert cb == [t * b, t * b]
+    assert torch.allclose(la, lb, atol=1e-5)
+    for x, y in zip(ga, gb):
+        assert torch.allclose(x, y, rtol=1e-4, atol=1e-6)

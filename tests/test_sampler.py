@@ -142,3 +142,115 @@ def test_sync_groups_step_like_one_vector_env(agent):
     two, _ = _rollouts(agent, make_env_groups(4, 2, _config(), asynchronous=False), rollouts=1)
     assert torch.equal(one[0].actions, two[0].actions)
     np.testing.assert_array_equal(one[0].rgb.numpy(), two[0].rgb.numpy())
+
+
+def _small_agent(augment: bool) -> "MemoryAgent":
+    from memnav.models.agent import AgentConfig, MemoryAgent
+
+    torch.manual_seed(0)
+    return MemoryAgent(AgentConfig(backbone="small", size=32, hidden=32, head_hidden=32,
+                                   augment=augment)).train()
+
+
+def _perturb(agent, k: int) -> None:
+    """An 'update': every weight moves (deterministically)."""
+    with torch.no_grad():
+        for q in agent.policy.parameters():
+            q.add_(0.05 * torch.sin(torch.arange(q.numel()).view_as(q) + k))
+
+
+@pytest.mark.parametrize("augment", [False, True])
+def test_a_lagged_sampler_with_lag_0_is_the_sequential_sampler_bit_for_bit(augment):
+    """Through the behaviour copy and the thread, lag 0 stores exactly what the collector
+    acting with the learner itself stores, over rollouts with weight changes between them
+    (sampled actions and augmentation draw from torch's generator in the same order)."""
+    from memnav.lit.sampler import LaggedSampler
+
+    runs = []
+    for lagged in (False, True):
+        agent = _small_agent(augment)
+        envs = make_vector_env(2, _config(), asynchronous=False)
+        try:
+            torch.manual_seed(1)
+            shape = RolloutShape.of(agent, 9, 2)
+            if lagged:
+                sampler = LaggedSampler(agent, envs, shape, 0, gamma=0.99, seed=3)
+            else:
+                collector, buf = Collector(agent, envs, gamma=0.99, seed=3), RolloutBuffer(shape)
+            out = []
+            for k in range(3):
+                b = sampler.next() if lagged else collector.collect(buf)
+                out.append({n: getattr(b, n).clone() for n in
+                            ("rgb", "goal", "actions", "logprobs", "values", "rewards", "dones",
+                             "not_done", "prev_action", "last_value")})
+                _perturb(agent, k)
+            stats = (sampler.stats if lagged else collector.stats)["episode_length"]
+            runs.append((out, list(stats)))
+        finally:
+            sampler.close([envs]) if lagged else envs.close()
+    (a, sa), (b, sb) = runs
+    assert sa == sb and len(sa) >= 2
+    for x, y in zip(a, b):
+        for name in x:
+            assert torch.equal(x[name], y[name]), name
+
+
+def _logprobs(agent, buf) -> torch.Tensor:
+    """The stored actions' log-probabilities under ``agent``'s current weights."""
+    with torch.no_grad():
+        x, g, f = agent.policy_inputs(buf.rgb, buf.goal)
+        logits = agent.policy(x, g, buf.prev_action, buf.state0, buf.not_done, features=f)[0]
+    return torch.log_softmax(logits, -1).gather(-1, buf.actions[..., None])[..., 0]
+
+
+def test_with_lag_1_each_rollout_comes_from_the_policy_one_update_behind():
+    """The rollout handed over at call k + 1 was collected during update k by the weights
+    before it: its stored log-probabilities are those weights', not the learner's now."""
+    from memnav.lit.sampler import LaggedSampler
+
+    agent = _small_agent(False)
+    envs = make_vector_env(2, _config(), asynchronous=False)
+    try:
+        sampler = LaggedSampler(agent, envs, RolloutShape.of(agent, 8, 2), 1, gamma=0.99,
+                                seed=3, generator=torch.Generator().manual_seed(0))
+        first = sampler.next()  # collected now, by the initial weights
+        torch.testing.assert_close(first.logprobs, _logprobs(agent, first), rtol=1e-4, atol=1e-5)
+        before = {k: v.clone() for k, v in agent.state_dict().items()}
+        _perturb(agent, 0)  # update 0 (the next rollout is being collected meanwhile)
+        second = sampler.next()
+        now = _logprobs(agent, second)
+        behind = _small_agent(False)
+        behind.load_state_dict(before)
+        torch.testing.assert_close(second.logprobs, _logprobs(behind, second), rtol=1e-4,
+                                   atol=1e-5)
+        assert not torch.allclose(second.logprobs, now, atol=1e-3)
+    finally:
+        sampler.close([envs])
+
+
+def test_an_error_while_collecting_is_raised_by_next_and_its_episodes_are_not_counted():
+    from memnav.lit.sampler import LaggedSampler
+
+    agent = _small_agent(False)
+    envs = make_vector_env(2, _config(), asynchronous=False)
+    try:
+        sampler = LaggedSampler(agent, envs, RolloutShape.of(agent, 20, 2), 1, gamma=0.99)
+        sampler.next()
+        counted = len(sampler.stats["episode_length"])
+        real = sampler.collector.collect
+
+        def broken(buf):
+            real(buf)  # its episodes finish, then the collection fails
+            raise RuntimeError("env worker died")
+
+        sampler._flight.result()  # the rollout in flight: then the next collection fails
+        sampler._flight = None
+        sampler.collector.collect = broken
+        sampler._start()
+        with pytest.raises(RuntimeError, match="env worker died"):
+            sampler.next()
+        assert len(sampler.stats["episode_length"]) == counted
+    finally:
+        sampler.close([envs])
+    with pytest.raises(ValueError, match="policy_lag"):
+        LaggedSampler(agent, envs, RolloutShape.of(agent, 4, 2), 2, gamma=0.99)

@@ -67,6 +67,9 @@ def main(argv: list[str] | None = None) -> None:
     tr.add_argument("--tiny", action="store_true", help="toy sizes (testing the command)")
     tr.add_argument("--env-groups", type=int, default=None,
                     help="override workers.env_groups (1: the sequential sampler)")
+    tr.add_argument("--policy-lag", type=int, nargs="+", default=None, choices=[0, 1],
+                    help="measure each config at these ppo.policy_lag values (1: the next "
+                         "rollout collected during the update), side by side")
     tr.add_argument("--grid", action="store_true",
                     help="measure the sampler settings (torch threads x LP_NUM_THREADS x env "
                          "groups; the expert: x workers) for the --only configs (default "

@@ -153,7 +153,8 @@ def measure(configs: list[str], reach: str | None, updates: int, seconds: float,
     floor = statistics.mean(floor_rates)
     return {"config": configs, "num_envs": p.num_envs, "rollout_steps": p.rollout_steps,
             "backbone": c.backbone, "views": c.views, "size": c.size, "memory": c.memory,
-            "augment": c.augment, "freeze_encoder": c.freeze_encoder, **sampler, **r,
+            "augment": c.augment, "freeze_encoder": c.freeze_encoder, "policy_lag": p.policy_lag,
+            **sampler, **r,
             "render_only_steps_per_s": render, "ratio": r["env_steps_per_s"] / render,
             "env_only_steps_per_s": floor, "env_only_ratio": r["env_steps_per_s"] / floor}
 
@@ -261,6 +262,8 @@ def run(args) -> dict:
     if args.config:  # one config, as given
         configs = [args.config] if isinstance(args.config, str) else list(args.config)
         over = {} if args.env_groups is None else {"workers": {"env_groups": args.env_groups}}
+        if args.policy_lag:
+            over = _merge(over, {"ppo": {"policy_lag": args.policy_lag[0]}})
         result = {**head, **measure(configs, args.reachability_checkpoint, args.updates,
                                     args.seconds, cuda, over)}
         r = result
@@ -301,8 +304,12 @@ def run(args) -> dict:
                 results[name] = measure_expert(2.0 if args.tiny else 4 * seconds,
                                                size=32 if args.tiny else 64)
                 continue
-            results[name] = measure(SUITE[name], reach, updates, seconds, cuda,
-                                    _suite_overrides(name, reach, args.tiny))
+            for lag in args.policy_lag or [None]:
+                over = _suite_overrides(name, reach, args.tiny)
+                if lag is not None:
+                    over = _merge(over, {"ppo": {"policy_lag": lag}})
+                key = name if lag is None else f"{name} (policy_lag {lag})"
+                results[key] = measure(SUITE[name], reach, updates, seconds, cuda, over)
     result = {**head, "tiny": bool(args.tiny), "configs": results}
     table = [("device / GL", f"{head['device']} / {head['gl_backend']}")] + [
         (name, f"{r['env_steps_per_s']:.1f} env steps/s vs {r['render_only_steps_per_s']:.1f} "

@@ -58,8 +58,15 @@ class PPOConfig:
     """Seed of the training envs' episode streams (rank ``r``: ``env_seed + 1000 r``).
     Fine-tuning an imitation run needs one its collection did not use (its rounds: the
     imitation seed + 7919 per round), or its first pass replays the cloned episodes."""
+    policy_lag: int = 0
+    """0: collect a rollout, then learn from it. 1: collect the next rollout (in a thread)
+    while learning from this one, with the policy one update behind (Sample Factory's policy
+    lag; the ratio is taken against the behaviour policy's stored log-probabilities;
+    ``memnav.lit.sampler``)."""
 
     def __post_init__(self):
+        if self.policy_lag not in (0, 1):
+            raise ValueError(f"ppo.policy_lag: expected 0 or 1, got {self.policy_lag!r}")
         if self.aux_coef < 0:
             raise ValueError(f"aux_coef must be >= 0, got {self.aux_coef}")
         for name in ("critic_warmup_updates", "actor_warmup_updates"):

@@ -44,6 +44,7 @@ from memnav.lit.callbacks import StopOnSignal
 from memnav.lit.options import EvalConfig, PPOConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
 from memnav.lit.rollout import Collector, RolloutBuffer, RolloutShape, new_stats
+from memnav.lit.sampler import LaggedSampler
 from memnav.models.agent import AgentConfig, MemoryAgent
 from memnav.models.checkpoints import RefusedPickle, kind_of, safe_load
 
@@ -150,7 +151,7 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         self.env_steps = 0
         self.stats = new_stats()
         """Rolling episode metrics (last 100 episodes) of the training envs."""
-        self._envs = self._collector = self._buffer = None
+        self._envs = self._collector = self._buffer = self._sampler = None
 
     @property
     def policy(self):
@@ -181,13 +182,24 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
                   "or task.scenes gives more", file=sys.stderr)
         self._envs = make_env_groups(n, groups, config, rank=rank, world_size=world,
                                      max_restarts=w.max_env_restarts, **vector)
-        self._collector = Collector(self.agent, self._envs, self.ppo.gamma,
-                                    aux=self.ppo.aux_coef > 0,
-                                    seed=self.ppo.env_seed + 1000 * rank, stats=self.stats)
-        self._buffer = RolloutBuffer(RolloutShape.of(self.agent, self.ppo.rollout_steps, n,
-                                                     aux=self.ppo.aux_coef > 0), self.device)
+        aux, seed = self.ppo.aux_coef > 0, self.ppo.env_seed + 1000 * rank
+        shape = RolloutShape.of(self.agent, self.ppo.rollout_steps, n, aux=aux)
+        if self.ppo.policy_lag:  # the next rollout is collected while this one is learnt
+            # its own action generator: the thread must not draw from the learner's
+            actions = torch.Generator().manual_seed(seed)  # acting samples on the CPU
+            self._sampler = LaggedSampler(self.agent, self._envs, shape, self.ppo.policy_lag,
+                                          self.ppo.gamma, aux=aux, seed=seed, stats=self.stats,
+                                          generator=actions)
+            self._collector = self._sampler.collector
+            return
+        self._collector = Collector(self.agent, self._envs, self.ppo.gamma, aux=aux, seed=seed,
+                                    stats=self.stats)
+        self._buffer = RolloutBuffer(shape, self.device)
 
     def teardown(self, stage: str) -> None:
+        if self._sampler is not None:  # a rollout in flight finishes; the envs close there
+            self._sampler.close(self._envs or ())
+            self._sampler = None
         if self._envs is not None:
             for envs in self._envs:
                 envs.close()
@@ -205,9 +217,13 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
             self._start_envs()
         # a stop mid-rollout (``memnav.interrupt``) checkpoints the last finished update
         self._stats_before = {k: list(q) for k, q in self.stats.items()}
-        self._collector.collect(self._buffer)
+        if self._sampler is not None:
+            buf = self._sampler.next()
+        else:
+            self._collector.collect(self._buffer)
+            buf = self._buffer
         self.env_steps += self.ppo.rollout_steps * self.ppo.num_envs
-        return self._buffer
+        return buf
 
     # ------------------------------------------------------------------ learning
 
@@ -309,10 +325,17 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
             self.log(f"actions/{name}", freq[k])
         self.log("env_steps", float(self.env_steps * world))
         self.log("env_steps_per_s", p.rollout_steps * p.num_envs / dt, prog_bar=True)
-        # where the time goes: env workers, acting (policy + memory), the PPO update
-        sim = self._collector.sim_seconds
+        # where the time goes: env workers, acting (policy + memory), the PPO update; with a
+        # policy lag the rollout was collected during the last update (the shares then add
+        # up to more than 1) and wait_share is how long this step waited for it
+        if self._sampler is not None:
+            sim, act = self._sampler.sim_seconds, self._sampler.act_seconds
+            self.log("wait_share", t_collect / dt)
+        else:
+            sim = self._collector.sim_seconds
+            act = t_collect - sim
         self.log("sim_share", sim / dt)
-        self.log("forward_share", (t_collect - sim) / dt)
+        self.log("forward_share", act / dt)
         self.log("update_share", (dt - t_collect) / dt)
         for k, q in self.stats.items():
             if q:

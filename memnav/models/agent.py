@@ -26,7 +26,7 @@ from memnav.models.goal_perception import view_from_args
 from memnav.models.checkpoints import (IMITATION, STAGE1, STAGE2, kind_of, read_checkpoint,
                                        require_kind)
 from memnav.models.encoder import PanoramaEncoder, check_view_size
-from memnav.models.goal_cache import GoalCache, GoalCaches
+from memnav.models.goal_cache import GoalCache, GoalCaches, weights_stamp
 from memnav.models.memory import MemoryConfig, NoveltyMemory
 from memnav.models.near_goal import NearGoalNet, check_detector, load_near_goal_net
 from memnav.models.policy import ActorCritic, PolicyConfig
@@ -288,9 +288,12 @@ class MemoryAgent(nn.Module):
         if self.config.memory != "none":
             memory = NoveltyMemory(self.reach, n, self.config.memory_config(), dev)
         # a goal is fixed for an episode: its policy features and stage-1 embedding are
-        # computed once (valid where nothing augments the goal and the encoder is in eval
-        # mode: acting with ``caches_features``, and evaluation)
-        caches = GoalCaches(GoalCache(self.policy.encode_views),
+        # computed once (valid where nothing augments the goal and no batch statistics
+        # normalise it: ``_goal_features_cached``)
+        # the policy's encoder may be training: its goal features are kept until its weights
+        # change (an update), so within a rollout each goal is encoded once
+        encoder = self.policy.encoder
+        caches = GoalCaches(GoalCache(self.policy.encode_views, lambda: weights_stamp(encoder)),
                             None if self.reach is None else GoalCache(self.reach.embed),
                             None if self.bearing is None else GoalCache(self.bearing.encode),
                             None if self.near is None else GoalCache(self.near.encode))
@@ -407,8 +410,18 @@ class MemoryAgent(nn.Module):
         score = self.goal_score(rgb, goal, s.goal_caches, emb)
         if feats is not None:  # un-augmented features of g, computed with the embedding
             return memory, score, rgb, goal, (feats, s.goal_caches.features(goal))
-        caches = s.goal_caches if self._uses_cached_features() else None
-        return (memory, score, *self.policy_inputs(rgb, goal, caches))
+        if self._uses_cached_features():
+            return (memory, score, *self.policy_inputs(rgb, goal, s.goal_caches))
+        if self._goal_features_cached():  # the observation's encoded now, the goal's cached
+            return (memory, score, rgb, goal,
+                    (self.policy.encode_views(self._augmented(rgb)), s.goal_caches.features(goal)))
+        return (memory, score, *self.policy_inputs(rgb, goal))
+
+    def _goal_features_cached(self) -> bool:
+        """A trainable encoder's goal features are a function of the goal and the weights
+        alone, so cached until the weights change: nothing augments the goal and no batch
+        statistics normalise it."""
+        return not self.augment.enabled and not self.policy.batch_statistics()
 
     @torch.no_grad()
     def act(self, s: AgentState, obs: dict[str, torch.Tensor], greedy: bool = False,

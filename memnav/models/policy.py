@@ -83,6 +83,11 @@ class PolicyConfig:
         return int(self.goal_score) + 3 * int(self.goal_bearing) + int(self.goal_near)
 
 
+PACK_AFTER = 8
+"""Stretches between episode starts above which a sequence's LSTM runs packed (one call for
+every episode's stretch) rather than one call per stretch: on a CPU the packed call costs
+more than oneDNN's unpacked ones for a few long stretches, less for many short ones."""
+
 PAIR_FEATURES = 16
 """Features per (current view, goal view) pair of ``PolicyConfig.goal_fusion``."""
 
@@ -241,6 +246,73 @@ class ActorCritic(nn.Module):
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.config.freeze_encoder):
             return self.encoder(pano)
 
+    def batch_statistics(self) -> bool:
+        """Whether the encoder normalises by its batch's statistics (a BatchNorm in training
+        mode): then what else is in a batch changes each panorama's features."""
+        return any(isinstance(m, nn.modules.batchnorm._BatchNorm) and m.training
+                   for m in self.encoder.modules())
+
+    def _encode_pair(self, rgb: torch.Tensor, goal: torch.Tensor
+                     ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-view features ``(T * B, V, D)`` of sequences of panoramas and goals ``(T, B,
+        V, ...)``. A goal is fixed for an episode, so each distinct run of a goal in an env's
+        column is encoded once (and its gradient is the sum over the steps that read it),
+        in the same encoder call as the observations. With batch statistics every panorama
+        goes through, each kind on its own, as the features depend on the batch."""
+        t, b = rgb.shape[:2]
+        if self.batch_statistics() or rgb.dtype != goal.dtype:
+            return self.encode_views(rgb.flatten(0, 1)), self.encode_views(goal.flatten(0, 1))
+        changed = torch.ones(t, b, dtype=torch.bool, device=goal.device)
+        if t > 1:
+            changed[1:] = (goal[1:] != goal[:-1]).flatten(2).any(2)
+        flat = changed.flatten()
+        unique = goal.flatten(0, 1)[flat]  # t-major: row k is the k-th change
+        both = self.encode_views(torch.cat([rgb.flatten(0, 1), unique]))
+        feats, distinct = both[:t * b], both[t * b:]
+        if bool(flat.all()):
+            return feats, distinct
+        # each step reads its column's latest change: ranks grow with t, so a running max
+        rank = torch.where(changed, flat.long().cumsum(0).view(t, b) - 1, -1)
+        return feats, distinct[torch.cummax(rank, 0).values.flatten()]
+
+    def _recur(self, x: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor],
+               not_done: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """The LSTM over ``x`` ``(T, B, F)`` from ``state``, its state zeroed where
+        ``not_done`` is 0 (an episode starts): the outputs ``(T, B, hidden)`` and the state
+        after the last step. Between two steps where an episode starts (in any env) the masks
+        are all 1, so one LSTM call runs the whole stretch; with more than ``PACK_AFTER``
+        such stretches, every episode's stretch becomes one sequence of a single packed call
+        (habitat-lab's packing from the dones), its first in a column starting from
+        ``state``, the others from zeros. Both are the step-by-step recurrence."""
+        t, b = not_done.shape
+        h, c = state
+        cuts = (torch.nonzero((not_done[1:] == 0).any(1)).flatten() + 1).tolist()
+        if len(cuts) < PACK_AFTER:
+            outs = []
+            for a, e in zip([0] + cuts, cuts + [t]):
+                mask = not_done[a].view(1, b, 1)  # zero the state where an episode starts
+                out, (h, c) = self.lstm(x[a:e], (h * mask, c * mask))
+                outs.append(out)
+            return torch.cat(outs), (h, c)
+        start = not_done == 0
+        start[0] = True
+        col, first = torch.nonzero(start.T, as_tuple=True)  # the stretches, column by column
+        n = col.numel()
+        ends = torch.full_like(first, t)
+        ends[:-1] = torch.where(col[1:] == col[:-1], first[1:], t)
+        lengths = ends - first
+        seg = (start.T.flatten().long().cumsum(0) - 1).view(b, t).T  # (T, B): its stretch
+        pos = torch.arange(t, device=x.device).view(t, 1) - first[seg]  # step in the stretch
+        longest = int(lengths.max())
+        padded = x.new_zeros(longest, n, x.shape[-1])
+        padded[pos, seg] = x
+        keep = ((first == 0) * not_done[0, col]).view(1, n, 1)  # the carried state, or zeros
+        packed = nn.utils.rnn.pack_padded_sequence(padded, lengths.cpu(), enforce_sorted=False)
+        out, (h, c) = self.lstm(packed, (h[:, col] * keep, c[:, col] * keep))
+        out = nn.utils.rnn.pad_packed_sequence(out, total_length=longest)[0]
+        last = seg[-1]  # each column's last stretch ends at the last step
+        return out[pos, seg], (h[:, last], c[:, last])
+
     def forward(self, rgb, goal, prev_action, state, not_done, memory=None, goal_score=None,
                 return_joint: bool = False, features=None):
         """One step per env, or a sequence (leading T dimension) for the PPO update.
@@ -281,8 +353,7 @@ class ActorCritic(nn.Module):
                 features = tuple(f.unsqueeze(0) for f in features)
         t, b = rgb.shape[:2]
         if features is None:
-            feats = self.encode_views(rgb.flatten(0, 1))
-            goal_feats = self.encode_views(goal.flatten(0, 1))
+            feats, goal_feats = self._encode_pair(rgb, goal)
         else:
             feats, goal_feats = (f.flatten(0, 1) for f in features)
         w_in, w_goal = self.obs_fc(feats.flatten(1)), goal_feats.sum(1)
@@ -295,16 +366,8 @@ class ActorCritic(nn.Module):
         if self.config.goal_fusion:
             parts += self._fuse(goal_feats, a, g)
         x = torch.cat(parts + score, -1).view(t, b, -1)
-        h, c = state
-        outs = []
-        # one LSTM call per stretch without an episode start (in any env): within one the
-        # masks are all 1, so running it whole is stepping it (and far cheaper to backward)
-        cuts = (torch.nonzero((not_done[1:] == 0).any(1)).flatten() + 1).tolist()
-        for a, e in zip([0] + cuts, cuts + [t]):
-            mask = not_done[a].view(1, b, 1)  # zero the state where an episode starts
-            out, (h, c) = self.lstm(x[a:e], (h * mask, c * mask))
-            outs.append(out)
-        w_obs = torch.cat(outs).flatten(0, 1)
+        out, (h, c) = self._recur(x, state, not_done)
+        w_obs = out.flatten(0, 1)
         joint = torch.cat([w_obs, w_goal] + score, -1)
         weights = None
         if self.attention is not None:
