@@ -117,3 +117,25 @@ def test_static_batching_keeps_the_geometry_in_fewer_geoms(seed):
         assert d0 == pytest.approx(d1, abs=1e-4)  # mesh vertices are float32
         hits += d0 > 0
     assert hits > 200
+
+
+def test_box_meshes_face_outward_with_uvs_in_metres_along_their_faces():
+    """Every triangle of ``box_mesh`` winds counter-clockwise seen from outside (its edges'
+    cross product points along its vertices' normal, away from the box), and each vertex's
+    UV is its two in-face coordinates."""
+    rng = np.random.default_rng(0)
+    boxes = []
+    for _ in range(20):
+        lo = rng.uniform(-3, 3, 3)
+        boxes.append((tuple(lo), tuple(lo + rng.uniform(0.05, 2, 3))))
+    verts, faces, uvs, normals = builder.box_mesh(boxes)
+    assert verts.shape == (20 * 24, 3) and faces.shape == (20 * 12, 3)
+    tri = verts[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n = normals[faces[:, 0]]
+    assert np.all(np.einsum("ij,ij->i", cross, n) > 0)
+    centre = np.repeat([(np.add(lo, hi) / 2) for lo, hi in boxes], 12, 0)
+    assert np.all(np.einsum("ij,ij->i", tri.mean(1) - centre, n) > 0)  # n points away
+    axis = np.abs(normals).argmax(1)
+    for k in range(len(verts)):
+        assert tuple(uvs[k]) == tuple(np.delete(verts[k], axis[k]))

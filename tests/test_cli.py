@@ -197,6 +197,21 @@ def test_train_benchmark_writes_its_json(tmp_path):
     assert np.isclose(r["env_only_ratio"], r["env_steps_per_s"] / r["env_only_steps_per_s"])
 
 
+def test_train_benchmark_with_a_policy_lag(tmp_path):
+    """--policy-lag 1: the next rollout is collected during the update, so the step waits
+    for little of it and the shares overlap (their sum is not 1)."""
+    config = tmp_path / "tiny_ppo.yaml"
+    config.write_text(
+        "model:\n  class_path: memnav.lit.ppo.PPOModule\n  init_args:\n"
+        "    model: {backbone: small, size: 32, hidden: 32, augment: false}\n"
+        "    ppo: {num_envs: 2, rollout_steps: 8, ppo_epochs: 1, num_minibatches: 1}\n"
+        "    task: {train_scenes: 2, episodes_per_scene: 2, difficulties: [easy], max_steps: 6}\n")
+    r, _ = _bench("train", tmp_path / "train.json", "--config", str(config), "--updates", "2",
+                  "--seconds", "0.5", "--policy-lag", "1")
+    assert r["policy_lag"] == 1 and r["updates_timed"] == 2 and r["env_steps_per_s"] > 0
+    assert 0 < r["update_share"] <= 1 and r["sim_share"] > 0
+
+
 def test_train_benchmark_over_the_cpu_configs(tmp_path):
     """Without --config, `bench train` measures each CPU config beside the render-only rate
     of the same env count and image size (here a subset, at toy sizes)."""
@@ -257,3 +272,10 @@ def test_gpu_check_reports_the_overlapped_sampler_beside_the_sequential_one(tmp_
     rows = dict(_figures(tmp_path))
     assert rows["stage 2 env steps/s, sequential sampler (env_groups 1)"] == (
         "100 (overlapped, env_groups 2: 1.50x)")
+    lag = cmds["train_lagged"][0]
+    assert lag[-4:] == ["--env-groups", "1", "--policy-lag", "1"]
+    (tmp_path / "train_lagged.json").write_text(json.dumps(dict(common, env_steps_per_s=120.0,
+                                                                env_groups=1, policy_lag=1)))
+    rows = dict(_figures(tmp_path))
+    assert rows["stage 2 env steps/s, policy lag 1 (next rollout collected during the update)"] \
+        == "120 (1.20x the sequential sampler)"

@@ -52,6 +52,20 @@ def test_a_line_cannot_turn_a_corner_twice():
     assert seen[1] == seen[2] == {0, 1, 2, 3}
 
 
+def test_rays_dropped_at_their_wall_see_what_rays_marched_to_the_end_see(monkeypatch):
+    """Marching blocks of steps and dropping the rays that met a wall gives the rooms of
+    marching every ray over every step (one block), on generated houses."""
+    from memnav.envs import visibility
+    from memnav.envs.layout import generate_house
+
+    specs = [generate_house(seed) for seed in (0, 5, 11)]
+    blocked = [visibility.visible_through_doors(s) for s in specs]
+    monkeypatch.setattr(visibility, "CAST_BLOCK", 100_000)
+    assert [visibility.visible_through_doors(s) for s in specs] == blocked
+    assert any(len(seen) > 2 for rooms in blocked for through in rooms
+               for seen in through.values())  # some rooms see beyond their door's two
+
+
 def test_geoms_belong_to_their_rooms():
     scene = Scene.load("house_000005")
     rooms = geom_rooms(scene.model, scene.spec)

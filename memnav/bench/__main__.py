@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     g = sub.add_parser("gpu", help="all GPU figures in one run (< 8 minutes)")
     g.add_argument("--out", default="runs/bench/gpu", help="directory for every result")
     g.add_argument("--budget", type=float, default=530.0, help="seconds for all steps")
-    steps = ["render", "env", "reach", "train", "train_sequential", "fit"]
+    steps = ["render", "env", "reach", "train", "train_sequential", "train_lagged", "fit"]
     g.add_argument("--only", nargs="+", default=steps, choices=steps)
     g.add_argument("--tiny", action="store_true", help="toy sizes (testing the script)")
     g.add_argument("--allow-cpu", action="store_true", help="run without a GPU")

@@ -4,7 +4,8 @@
 render benchmark (128^2 panoramas, 1/4/8 processes), the env benchmark (8 workers), stage-1
 throughput (paper and CPU configs on CUDA), stage-2 throughput of the paper config
 (``configs/ppo/paper.yaml`` + ``configs/ppo/variants/data_aug.yaml``: ResNet18, 4 x 128^2,
-16 envs; with the overlapped sampler, then the sequential one) and a two-minute training
+16 envs; with the overlapped sampler, the sequential one, and the sequential one with a
+policy lag of one update) and a two-minute training
 of the RL baseline. It prints a markdown table to paste into ``docs/benchmarks.md`` and
 writes every result to ``--out``. ``--tiny --allow-cpu`` runs the same steps at toy sizes
 without a GPU (to test the script itself).
@@ -23,7 +24,7 @@ from pathlib import Path
 
 from memnav.atomic import write_json_atomic
 
-STEPS = ("render", "env", "reach", "train", "train_sequential", "fit")
+STEPS = ("render", "env", "reach", "train", "train_sequential", "train_lagged", "fit")
 
 
 def _commands(out: Path, tiny: bool) -> dict[str, tuple[list[str], float]]:
@@ -58,6 +59,9 @@ def _commands(out: Path, tiny: bool) -> dict[str, tuple[list[str], float]]:
         "train": ([*train, "--env-groups", "2"], 120),
         "train_sequential": ([*train[:5], str(out / "train_sequential.json"), *train[6:],
                               "--env-groups", "1"], 120),
+        # the next rollout collected during the update (ppo.policy_lag 1), sequential sampler
+        "train_lagged": ([*train[:5], str(out / "train_lagged.json"), *train[6:],
+                          "--env-groups", "1", "--policy-lag", "1"], 120),
         "fit": (fit, 60 if tiny else 170),
     }
 
@@ -91,6 +95,10 @@ def _figures(out: Path) -> list[tuple[str, str]]:
         rows += [("stage 2 env steps/s, sequential sampler (env_groups 1)",
                   f"{q['env_steps_per_s']:.0f} (overlapped, env_groups {r['env_groups']}: "
                   f"{r['env_steps_per_s'] / q['env_steps_per_s']:.2f}x)")]
+    if (q := get("train_sequential")) and (g := get("train_lagged")):
+        rows += [("stage 2 env steps/s, policy lag 1 (next rollout collected during the update)",
+                  f"{g['env_steps_per_s']:.0f} ({g['env_steps_per_s'] / q['env_steps_per_s']:.2f}x "
+                  "the sequential sampler)")]
     summaries = sorted((out / "fit").glob("*/version_*/summary.json"))
     if summaries:
         s = json.loads(summaries[-1].read_text())

@@ -119,23 +119,25 @@ def box_mesh(boxes: list[Box]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     Returns (vertices (N,3), faces (M,3), texcoords (N,2), normals (N,3)).
     """
     verts, faces, uvs, normals = [], [], [], []
+    # per axis: the two in-face axes and the sign of (e_a x e_b) along the axis
     for lo, hi in boxes:
-        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-        for axis, (a, b) in ((0, (1, 2)), (1, (0, 2)), (2, (0, 1))):
+        lo, hi = [float(v) for v in lo], [float(v) for v in hi]
+        for axis, (a, b), orient in ((0, (1, 2), 1.0), (1, (0, 2), -1.0), (2, (0, 1), 1.0)):
             for side, c in ((-1.0, lo[axis]), (1.0, hi[axis])):
-                n = np.zeros(3)
+                n = [0.0, 0.0, 0.0]
                 n[axis] = side
-                quad = []
+                k = len(verts)
                 for pa, pb in ((lo[a], lo[b]), (hi[a], lo[b]), (hi[a], hi[b]), (lo[a], hi[b])):
-                    p = np.zeros(3)
+                    p = [0.0, 0.0, 0.0]
                     p[axis], p[a], p[b] = c, pa, pb
-                    quad.append(len(verts))
                     verts.append(p)
                     uvs.append((pa, pb))
                     normals.append(n)
-                e1, e2 = verts[quad[1]] - verts[quad[0]], verts[quad[2]] - verts[quad[0]]
-                if np.dot(np.cross(e1, e2), n) < 0:  # counter-clockwise seen from outside
-                    quad = quad[::-1]
+                quad = [k, k + 1, k + 2, k + 3]
+                # (corner 1 - corner 0) x (corner 2 - corner 0) . n, written out: plain floats
+                # instead of a dozen small numpy calls per face (a house has ~100 boxes)
+                if (hi[a] - lo[a]) * (hi[b] - lo[b]) * orient * side < 0:
+                    quad = quad[::-1]  # counter-clockwise seen from outside
                 faces += [(quad[0], quad[1], quad[2]), (quad[0], quad[2], quad[3])]
     return np.array(verts), np.array(faces, np.int32), np.array(uvs), np.array(normals)
 

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
-from scipy import ndimage
 
 from memnav.envs.navgrid import NavGrid
 
@@ -59,8 +58,7 @@ class Mover:
     def __init__(self, grid: NavGrid, config: MotionConfig | None = None):
         self.grid = grid
         self.config = config or MotionConfig()
-        clearance = ndimage.distance_transform_edt(grid.island)
-        gy, gx = np.gradient(clearance)
+        gy, gx = np.gradient(grid.clearance)
         norm = np.hypot(gx, gy) + 1e-9
         self._normal = np.stack([gx / norm, gy / norm], -1)  # points away from obstacles
 

@@ -143,6 +143,17 @@ class NavGrid:
                              f"{MIN_AREA} m^2)")
         self.island = labels == int(sizes.argmax())
         self._fields: OrderedDict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self._clearance: np.ndarray | None = None
+
+    @property
+    def clearance(self) -> np.ndarray:
+        """Each island cell's Euclidean distance (in cells) to the nearest cell off the
+        island, computed once (read-only): the mover slides along its gradient, the expert
+        keeps its distance from walls by it."""
+        if self._clearance is None:
+            self._clearance = ndimage.distance_transform_edt(self.island)
+            self._clearance.flags.writeable = False
+        return self._clearance
 
     # ------------------------------------------------------------------ construction
 

@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 import skfmm
-from scipy import ndimage
 
 from memnav.envs.motion import Action, Pose, wrap_angle
 from memnav.envs.navgrid import NavGrid, steepest_neighbour
@@ -36,7 +35,7 @@ class ShortestPathFollower:
         self.half_turn = math.radians(turn_angle) / 2
         self.stop_distance = stop_distance
         self.steps = max(1, int(round(lookahead / grid.res)))
-        edt = ndimage.distance_transform_edt(grid.island) * grid.res
+        edt = grid.clearance * grid.res
         speed = np.clip(edt / clearance, 0.1, 1.0)
         phi = np.ones(grid.island.shape)
         goal_cell = grid.to_cell(*goal)
