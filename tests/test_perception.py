@@ -83,9 +83,14 @@ def test_the_perception_stage_learns_both_heads_and_serves_both_inputs(tmp_path)
                                     augment=False, goal_reachability=False,
                                     view_similarity=False, bearing_checkpoint=str(ckpt),
                                     near_goal_checkpoint=str(ckpt)))
+    encoded = []
+    real = agent.bearing.net.encode
+    agent.bearing.net.encode = lambda p: encoded.append(len(p)) or real(p)
     signals = agent.goal_score(x[:4], xg[:4])
     torch.testing.assert_close(signals[:, :3], pred[:4, :3])
     torch.testing.assert_close(signals[:, 3], torch.sigmoid(pred[:4, 3]))
+    assert encoded == [4, 4]  # the goal and the observation once, for both inputs
+    del agent.bearing.net.encode
     extras = agent.checkpoint_extras()
     assert extras["bearing_net"]["perception"] == extras["near_goal_net"]["perception"]
 

@@ -387,6 +387,10 @@ class MemoryAgent(nn.Module):
                 e_goal = self.reach.embed(goal) if caches is None else caches.embedding(goal)
                 e_obs = self.reach.embed(rgb) if embedding is None else embedding
                 score = torch.sigmoid(self.reach.logits(e_obs, e_goal))
+            if self._one_perception_net():  # both inputs from one network: one pass
+                g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
+                out = self.bearing.net.predict(rgb, g)
+                return join_goal_signals(score, out[:, :3], torch.sigmoid(out[:, 3]))
             if self.bearing is not None:
                 g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
                 bearing = self.bearing.predict(rgb, g)
@@ -394,6 +398,13 @@ class MemoryAgent(nn.Module):
                 g = self.near.encode(goal) if caches is None else caches.near(goal)
                 near = torch.sigmoid(self.near.predict(rgb, g))
         return join_goal_signals(score, bearing, near)
+
+    def _one_perception_net(self) -> bool:
+        """The bearing and near-goal inputs are two heads of one goal-perception network
+        (``memnav.models.goal_perception``): its outputs are computed once for both."""
+        b, n = self.bearing, self.near
+        return b is not None and n is not None and getattr(b, "net", None) is not None \
+            and getattr(b, "net", None) is getattr(n, "net", None)
 
     def _uses_cached_features(self) -> bool:
         """Features from the goal caches: in training with ``caches_features``; in eval mode
