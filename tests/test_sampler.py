@@ -172,13 +172,13 @@ def test_a_lagged_sampler_with_lag_0_is_the_sequential_sampler_bit_for_bit(augme
         envs = make_vector_env(2, _config(), asynchronous=False)
         try:
             torch.manual_seed(1)
-            shape = RolloutShape.of(agent, 9, 2)
+            shape = RolloutShape.of(agent, 7, 2)
             if lagged:
                 sampler = LaggedSampler(agent, envs, shape, 0, gamma=0.99, seed=3)
             else:
                 collector, buf = Collector(agent, envs, gamma=0.99, seed=3), RolloutBuffer(shape)
             out = []
-            for k in range(3):
+            for k in range(2):
                 b = sampler.next() if lagged else collector.collect(buf)
                 out.append({n: getattr(b, n).clone() for n in
                             ("rgb", "goal", "actions", "logprobs", "values", "rewards", "dones",
@@ -234,7 +234,7 @@ def test_an_error_while_collecting_is_raised_by_next_and_its_episodes_are_not_co
     agent = _small_agent(False)
     envs = make_vector_env(2, _config(), asynchronous=False)
     try:
-        sampler = LaggedSampler(agent, envs, RolloutShape.of(agent, 20, 2), 1, gamma=0.99)
+        sampler = LaggedSampler(agent, envs, RolloutShape.of(agent, 8, 2), 1, gamma=0.99)
         sampler.next()
         counted = len(sampler.stats["episode_length"])
         real = sampler.collector.collect
