@@ -181,6 +181,47 @@ def test_collected_labels_are_the_oracles_at_the_stored_states(tmp_path):
     assert ds.committed(1, "x") == {0: 2, 1: 2} and ds.committed(1, "other") == {}
 
 
+def _by_stream(ds):
+    """Each committed episode by (worker stream, position): ids, labels, actions, poses,
+    frames and goal."""
+    return {(r.stream, r.seq): (r.episode_id, r.round, ds.labels[r.start:r.stop].tolist(),
+                                ds.taken[r.start:r.stop].tolist(),
+                                ds.poses[r.start:r.stop].tobytes(),
+                                ds.frames[r.start:r.stop].tobytes(), ds.goal(r).tobytes())
+            for r in ds.episodes()}
+
+
+def test_expert_workers_served_as_they_answer_collect_the_lockstep_episodes(tmp_path):
+    """Round 0 steps each worker on its own (in-process envs, and worker processes waited on
+    as they answer): per worker stream the same episodes as every worker in lockstep, and a
+    worker with its quota (3 and 2 of 5) stops."""
+    runs = {}
+    for name, kw in {"lockstep": dict(lockstep=True, asynchronous=False),
+                     "in_process": dict(asynchronous=False),
+                     "processes": dict(asynchronous=True)}.items():
+        ds = ExpertDataset(tmp_path / name, PANO, max_frames=5000)
+        stats = collect_round(ds, corridor_config(), 5, num_workers=2, seed=3, log=None, **kw)
+        assert stats["episodes"] == 5 and stats["success"] == 1.0
+        assert ds.committed(0, "") == {0: 3, 1: 2}
+        runs[name] = _by_stream(ds)
+    assert len(runs["lockstep"]) == 5
+    assert runs["in_process"] == runs["lockstep"]
+    assert runs["processes"] == runs["lockstep"]
+
+
+def test_a_resumed_collection_on_a_second_rank_goes_on_where_it_stopped(tmp_path):
+    """Under DDP rank 1's workers have global indices 2 and 3: a resumed round skips what
+    they committed (the same data as one uninterrupted collection), not rank 0's counts."""
+    kw = dict(num_workers=2, asynchronous=False, seed=3, rank=1, world_size=2, log=None)
+    resumed = ExpertDataset(tmp_path / "resumed", PANO, max_frames=5000)
+    collect_round(resumed, corridor_config(), 2, **kw)
+    assert collect_round(resumed, corridor_config(), 4, **kw)["resumed"] == 2
+    fresh = ExpertDataset(tmp_path / "fresh", PANO, max_frames=5000)
+    collect_round(fresh, corridor_config(), 4, **kw)
+    a, b = _by_stream(resumed), _by_stream(fresh)
+    assert len(a) == 4 and a == b
+
+
 KILL_AFTER = """
 import os, signal, sys
 import numpy as np
@@ -217,12 +258,7 @@ def test_a_killed_collection_resumes_to_the_same_data(tmp_path):
     collect_round(fresh, corridor_config(), 6, num_workers=2, asynchronous=False, seed=3,
                   log=None)
 
-    def by_stream(ds):
-        return {(r.stream, r.seq): (r.episode_id, ds.labels[r.start:r.stop].tolist(),
-                                    ds.frames[r.start:r.stop].tobytes())
-                for r in ds.episodes()}
-
-    a, b = by_stream(killed), by_stream(fresh)
+    a, b = _by_stream(killed), _by_stream(fresh)
     assert a.keys() == b.keys() and len(a) == 6
     assert all(a[k] == b[k] for k in a)
 

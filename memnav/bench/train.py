@@ -219,6 +219,7 @@ def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: i
     16's first try: easy and medium episodes, 50 per house, over 24 train houses."""
     from memnav.envs.imagenav import ImageNavConfig
     from memnav.envs.vector import make_env_groups
+    from memnav.envs.workers import first_ready
 
     cam = CameraConfig(views=4, height=size, width=size)
     config = ImageNavConfig(scenes=tuple(SceneSplits().scene_ids("train")[:scenes]),
@@ -236,10 +237,12 @@ def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: i
             for g, i in zip(groups, infos):
                 g.step_async(i["expert_action"])
             n, t0 = 0, time.perf_counter()
+            every = list(range(num_envs))
             while time.perf_counter() - t0 < seconds:
-                for k, g in enumerate(groups):  # round robin: each worker waited on in turn
-                    infos[k] = g.step_wait()[-1]
-                    g.step_async(infos[k]["expert_action"])
+                # each worker served as it answers, as memnav.lit.dagger collects round 0
+                for k in first_ready(groups, every, 60.0) or every[:1]:
+                    infos[k] = groups[k].step_wait()[-1]
+                    groups[k].step_async(infos[k]["expert_action"])
                     n += 1
             rate = n / (time.perf_counter() - t0)
             for g in groups:

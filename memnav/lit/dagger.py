@@ -28,7 +28,8 @@ import torch
 from memnav import interrupt
 from memnav.envs import gl
 from memnav.envs.imagenav import ImageNavConfig
-from memnav.envs.vector import make_vector_env
+from memnav.envs.vector import make_env_groups, make_vector_env
+from memnav.envs.workers import first_ready
 from memnav.lit.expert_data import ExpertDataset
 from memnav.models.agent import MemoryAgent
 
@@ -69,6 +70,15 @@ class _Stream:
         self.goal: np.ndarray | None = None
         self.expert_steps = 0
 
+    def record(self, frame: np.ndarray, label: int, taken: int, pose, expert: bool) -> None:
+        """One step: the frame (copied out of the workers' memory), the oracle's label, the
+        action taken, the pose, whether the expert chose it."""
+        self.frames.append(np.array(frame))
+        self.labels.append(int(label))
+        self.taken.append(int(taken))
+        self.poses.append(tuple(pose))
+        self.expert_steps += int(expert)
+
 
 @torch.no_grad()
 def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
@@ -76,7 +86,8 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
                   learner: str = "", num_workers: int = 4, seed: int = 0,
                   greedy: bool = False, context: str | None = None,
                   asynchronous: bool = True, step_timeout: float = 300.0,
-                  rank: int = 0, world_size: int = 1, log=print) -> dict[str, float]:
+                  rank: int = 0, world_size: int = 1, lockstep: bool = False,
+                  log=print) -> dict[str, float]:
     """Collects ``episodes`` episodes of one round into ``dataset`` (those already committed
     for this round and ``learner`` count: a resumed round goes on where it stopped).
 
@@ -93,6 +104,9 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
         greedy: the learner's most likely action (else sampled from its policy).
         context, asynchronous, step_timeout, rank, world_size: as ``make_vector_env``
             (under DDP each rank collects ``episodes`` from its own scenes and streams).
+        lockstep: step every worker together also where the expert alone acts (round 0,
+            ``beta == 1``); by default each is served as it answers (the same episodes per
+            worker, committed in another order). A learner always acts in lockstep.
         log: progress messages (None: quiet).
     Returns: episodes, frames, seconds, frames/s, the expert's share of steps, and the
     success rate of the round's episodes.
@@ -117,28 +131,39 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
     cfg = replace(config, expert_action=True)
     if context is None and asynchronous and gl.has_context_here():
         context = "spawn"  # forking after this process rendered would hang the workers
-    envs = make_vector_env(num_workers, cfg, context=context, asynchronous=asynchronous,
-                           step_timeout=step_timeout, rank=rank, world_size=world_size)
     use_agent = agent is not None and beta < 1.0
+    options = dict(context=context, asynchronous=asynchronous, step_timeout=step_timeout,
+                   rank=rank, world_size=world_size)
+    streams = [_Stream(seed, round_, w, done_before.get(w, 0)) for w in range(num_workers)]
+    # the envs read their skip by their global worker index (rank * num_workers + w)
+    skip = {rank * num_workers + w: s.seq for w, s in enumerate(streams)}
+    run = _lockstep if use_agent or lockstep else _independent
+    run(dataset, cfg, streams, list(todo), seed + ROUND_SEED * round_, skip, options,
+        stats, t0, log, agent if use_agent else None, beta, greedy, round_, learner)
+    return _summary(stats, t0, resumed=sum(quota) - sum(todo))
+
+
+def _lockstep(dataset, cfg, streams, remaining, seed, skip, options, stats, t0, log,
+              agent, beta, greedy, round_, learner) -> None:
+    """All workers step together: the learner acts for all of them in one batched call."""
+    n = len(streams)
+    envs = make_vector_env(n, cfg, **options)
     try:
-        skip = {w: done_before.get(w, 0) for w in range(num_workers)}
-        obs, info = envs.reset(seed=seed + ROUND_SEED * round_, options={"skip": skip})
-        streams = [_Stream(seed, round_, w, skip[w]) for w in range(num_workers)]
+        obs, info = envs.reset(seed=seed, options={"skip": skip})
         for w, s in enumerate(streams):
             s.goal = obs["goal"][w].copy()
         acting = None
-        if use_agent:
+        if agent is not None:
             agent.eval()
-            acting = agent.begin(num_workers)
-            agent.observe(acting, torch.as_tensor(obs["rgb"]),
-                          torch.ones(num_workers, dtype=torch.bool), list(info["scene_id"]))
-        remaining = list(todo)
+            acting = agent.begin(n)
+            agent.observe(acting, torch.as_tensor(obs["rgb"]), torch.ones(n, dtype=torch.bool),
+                          list(info["scene_id"]))
         while any(remaining):
             interrupt.check()  # a signal: stop here; the committed episodes resume the round
             labels = np.asarray(info["expert_action"], np.int64)
             actions = labels.copy()
-            expert = np.ones(num_workers, bool)
-            if use_agent:
+            expert = np.ones(n, bool)
+            if agent is not None:
                 step = agent.act(acting, {k: torch.as_tensor(obs[k]) for k in ("rgb", "goal")},
                                  greedy=True)
                 probs = torch.softmax(step.logits.float(), -1).cpu().numpy()
@@ -150,41 +175,101 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
                 # the policy's next input is the action taken, not the one it proposed
                 acting.prev_action = torch.as_tensor(actions, device=agent.device)
             for w, s in enumerate(streams):
-                s.frames.append(np.array(obs["rgb"][w]))
-                s.labels.append(int(labels[w]))
-                s.taken.append(int(actions[w]))
-                s.poses.append(tuple(info["pose"][w]))
-                s.expert_steps += int(expert[w])
+                s.record(obs["rgb"][w], labels[w], actions[w], info["pose"][w], expert[w])
             obs, _, term, trunc, info = envs.step(actions)
             done = np.logical_or(term, trunc)
             for w in np.flatnonzero(done):
-                s = streams[w]
                 if remaining[w] > 0:
-                    final = info["final_info"]
-                    rec = dataset.append(
-                        np.stack(s.frames), np.asarray(s.labels), np.asarray(s.taken),
-                        np.asarray(s.poses, np.float64), s.goal,
-                        scene_id=str(final["scene_id"][w]), episode_id=str(final["episode_id"][w]),
-                        difficulty=str(final["difficulty"][w]), goal=final["goal_pose"][w],
-                        round=round_, learner=learner,
-                        stream=int(w), seq=s.seq, success=bool(final["success"][w]),
-                        expert_share=s.expert_steps / len(s.frames))
+                    _commit(dataset, streams[w], info["final_info"], w, round_, learner, stats)
                     remaining[w] -= 1
-                    stats["episodes"] += 1
-                    stats["frames"] += rec.length
-                    stats["successes"] += int(rec.success)
-                    stats["expert_steps"] += s.expert_steps
-                s.start_episode(s.seq + 1)
-                s.goal = obs["goal"][w].copy()
-            if use_agent:
+                streams[w].start_episode(streams[w].seq + 1)
+                streams[w].goal = obs["goal"][w].copy()
+            if agent is not None:
                 agent.observe(acting, torch.as_tensor(obs["rgb"]), torch.as_tensor(done),
                               list(info["scene_id"]))
-            if log and done.any() and stats["episodes"] and stats["episodes"] % 100 < done.sum():
-                log(f"round {round_}: {stats['episodes']}/{sum(todo)} episodes, "
-                    f"{stats['frames'] / (time.perf_counter() - t0):.0f} frames/s")
+            if done.any():
+                _progress(log, round_, stats, sum(remaining), t0, int(done.sum()))
     finally:
         envs.close()
-    return _summary(stats, t0, resumed=sum(quota) - sum(todo))
+
+
+def _independent(dataset, cfg, streams, remaining, seed, skip, options, stats, t0, log,
+                 agent, beta, greedy, round_, learner) -> None:
+    """The expert alone acts (its action is computed in the worker): each worker is a
+    group of its own, served as soon as it answers, so a worker marching fields or loading
+    a house for its next episode holds up no other, and one that has its quota stops. Each
+    worker's episodes are those of ``_lockstep`` (its stream depends on its seed and its
+    actions only); the commit order differs, and readers sort by (round, stream, seq)."""
+    n = len(streams)
+    groups = make_env_groups(n, n, cfg, **options)
+    obs: list = [None] * n
+    info: list = [None] * n
+    supervised = options["asynchronous"]
+    try:
+        for w, g in enumerate(groups):
+            obs[w], info[w] = g.reset(seed=seed + w, options={"skip": skip})
+            streams[w].goal = obs[w]["goal"][0].copy()
+        active = [w for w in range(n) if remaining[w] > 0]
+
+        def send(w: int) -> None:
+            s, i = streams[w], info[w]
+            label = int(i["expert_action"][0])
+            s.record(obs[w]["rgb"][0], label, label, i["pose"][0], True)
+            if supervised:
+                groups[w].step_async(np.array([label]))
+            else:  # in-process envs: the step happens here, collected at once
+                obs[w], *out = groups[w].step(np.array([label]))
+                results[w] = out
+
+        results: dict[int, list] = {}
+        for w in active:
+            send(w)
+        while active:
+            interrupt.check()
+            ready = (first_ready(groups, active, options["step_timeout"]) or active[:1]
+                     if supervised else list(active))
+            for w in ready:
+                if supervised:
+                    obs[w], *results[w] = groups[w].step_wait()
+                _, term, trunc, info[w] = results.pop(w)
+                if term[0] or trunc[0]:
+                    _commit(dataset, streams[w], info[w]["final_info"], 0, round_, learner,
+                            stats)
+                    remaining[w] -= 1
+                    streams[w].start_episode(streams[w].seq + 1)
+                    streams[w].goal = obs[w]["goal"][0].copy()
+                    _progress(log, round_, stats, sum(remaining), t0, 1)
+                    if not remaining[w]:
+                        active.remove(w)
+                        continue
+                send(w)
+    finally:
+        for g in groups:
+            g.close()
+
+
+def _commit(dataset: ExpertDataset, s: "_Stream", final: dict, k: int, round_: int,
+            learner: str, stats: dict) -> None:
+    """Commits stream ``s``'s finished episode (``final``: the vector env's final infos, the
+    episode's at index ``k``)."""
+    rec = dataset.append(
+        np.stack(s.frames), np.asarray(s.labels), np.asarray(s.taken),
+        np.asarray(s.poses, np.float64), s.goal,
+        scene_id=str(final["scene_id"][k]), episode_id=str(final["episode_id"][k]),
+        difficulty=str(final["difficulty"][k]), goal=final["goal_pose"][k],
+        round=round_, learner=learner, stream=s.worker, seq=s.seq,
+        success=bool(final["success"][k]), expert_share=s.expert_steps / len(s.frames))
+    stats["episodes"] += 1
+    stats["frames"] += rec.length
+    stats["successes"] += int(rec.success)
+    stats["expert_steps"] += s.expert_steps
+
+
+def _progress(log, round_: int, stats: dict, left: int, t0: float, just: int) -> None:
+    """Every hundredth committed episode: a line with the round's frame rate."""
+    if log and stats["episodes"] and stats["episodes"] % 100 < just:
+        log(f"round {round_}: {stats['episodes']}/{stats['episodes'] + left} episodes, "
+            f"{stats['frames'] / (time.perf_counter() - t0):.0f} frames/s")
 
 
 def _summary(stats: dict, t0: float, resumed: int) -> dict[str, float]:
