@@ -3,12 +3,12 @@
 The goal-bearing stage (``memnav.lit.bearing``, configs/bearing/) is this probe's training as
 a LightningModule; the probe keeps the frozen variant (features cached) and a JSON report.
 
-The imitation clones' first turn is a coin flip between left and right (docs/imitation.md,
-sixth session). This probe asks the question without a policy around it: a siamese network
-(stage 1's per-view CNN, trainable or frozen, and a learned match of every current view
-with every goal view) regresses the goal's straight-line bearing relative to the heading
-and its distance, from the exact poses an expert dataset stores with its frames
-(``memnav.lit.expert_data``; labels: ``memnav.lit.imitation.goal_vectors``).
+The imitation clones' first turn is a coin flip between left and right
+(docs/log/2026-12-16-closed-loop-protocol.md). This probe asks the question without a policy
+around it: a siamese network (stage 1's per-view CNN, trainable or frozen, and a learned
+match of every current view with every goal view) regresses the goal's straight-line bearing
+relative to the heading and its distance, from the exact poses an expert dataset stores with
+its frames (``memnav.lit.expert_data``; labels: ``memnav.lit.imitation.goal_vectors``).
 
 Frames, labels, the quarter-turn rolls and the scores are ``memnav.lit.bearing_data``'s.
 

@@ -1,4 +1,5 @@
-"""How much does an hour of CPU data say about *where* the goal is? (docs/results.md)
+"""How much does an hour of CPU data say about *where* the goal is?
+(docs/log/2026-12-12-stage2-cpu.md)
 
 A supervised probe, easier than RL: frames from the 4 training houses of
 configs/ppo/recipes/learning_curve_cpu.yaml (easy episodes, 4 x 64^2 views) are labelled

@@ -336,7 +336,7 @@ def test_consecutive_episodes_of_a_house_have_their_own_starts():
 
 def test_fewer_episodes_per_house_than_bins_is_named_and_draws_the_first_bins_only():
     """Bins fill in order per house: one episode per house over easy + medium is always easy,
-    which a houses-count experiment would not notice (the 21st session's 1,200-house clone)."""
+    which a houses-count experiment would not notice (the 1,200-house clone of 2026-12-21, 9baaa89)."""
     import warnings
     from dataclasses import replace
 

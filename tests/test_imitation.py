@@ -104,8 +104,8 @@ def test_dataset_is_a_ring_of_whole_episodes(tmp_path):
 def test_later_runs_dagger_rounds_never_overwrite_the_shared_expert_round(tmp_path):
     """Round 0 is every run's; a DAgger round is one run's. Runs that reuse a dataset
     append their rounds to one ring: once it is full they must evict each other's rounds,
-    not the expert's episodes (the 22nd session found a sixth run's clone on 28k of the
-    round's 30k frames)."""
+    not the expert's episodes (on 2026-12-21, 29385bc, a sixth run's clone was found on 28k
+    of the round's 30k frames)."""
     ds = ExpertDataset(tmp_path / "d", PANO, max_frames=40, max_episodes=8)
     for k in range(3):
         _episode(ds, 6, k)  # round 0: frames 0..18, goal slots 0..2
@@ -323,7 +323,7 @@ class _LossLog(L.Callback):
 def test_a_short_imitation_fit_navigates_the_corridor_house(tmp_path):
     """The loss falls, and greedy success on the imitated episodes, acting on its own, is
     far above the best blind walker's; with labels one step late, it is not. (Success on
-    other episodes needs far more data: docs/imitation.md.)"""
+    other episodes needs far more data: docs/log/2026-12-16-imitation-first-clones.md.)"""
     losses, success, blind = _fit_corridor(tmp_path / "aligned", 0)
     assert np.mean(losses[-5:]) < 0.6 * np.mean(losses[:5]), losses
     assert success >= max(0.5, blind + 0.3), (success, blind)

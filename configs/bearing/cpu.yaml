@@ -7,10 +7,11 @@
 #   python -m memnav.lit fit --config configs/bearing/cpu.yaml --model.bearing.stage1_checkpoint STAGE1.ckpt
 #   python -m memnav.lit fit --config configs/il/cpu.yaml --config configs/ppo/variants/rl_baseline.yaml \
 #     --config configs/il/bearing_cpu.yaml --model.model.bearing_checkpoint BEARING_BEST.ckpt ...
-# Measured (docs/imitation.md, ninth session; a 2-core VM that runs `python -m memnav.bench env`
-# at 57 env steps/s): the collection 16 min, then 10 min of training (2,874 steps) to a median
-# bearing error of 31.8 degrees on val houses. At 64^2 with the flat head the same 10 minutes
-# sat at 50-56 degrees. The seventh session's 19.3 degrees took 10,000 episodes and 57 min.
+# Measured (docs/log/2026-12-17-bearing-recipe.md; a 2-core VM that runs `python -m
+# memnav.bench env` at 57 env steps/s): the collection 16 min, then 10 min of training (2,874
+# steps) to a median bearing error of 31.8 degrees on val houses. At 64^2 with the flat head the
+# same 10 minutes sat at 50-56 degrees. The 19.3 degrees of 2026-12-17 (c7fa54b,
+# docs/log/2026-12-17-bearing-clone.md) took 10,000 episodes and 57 min.
 seed_everything: 0
 trainer:
   accelerator: cpu

@@ -1,10 +1,10 @@
 # PPO fine-tuning of a clone of the bearing recipe (configs/il/bearing_cpu.yaml; not in the
 # paper): a fragment after configs/ppo/cpu.yaml, a variant and configs/il/finetune_cpu.yaml.
 # The agent's options are the bearing clone's; the PPO options are the ones measured on the
-# bearing clone (run ppo_ft_exp17, docs/imitation.md: 30 % -> 57 % val after 14 min), i.e.
-# memnav/lit/default_ppo.yaml's, on 240 training houses x 5 episodes.
-# The ninth session's cheaper recipe (docs/imitation.md) used the same: 16.7 % -> 27.1 % on
-# 48 val episodes.
+# bearing clone (run ppo_ft_exp17, docs/log/2026-12-17-bearing-clone.md: 30 % -> 57 % val after
+# 14 min), i.e. memnav/lit/default_ppo.yaml's, on 240 training houses x 5 episodes.
+# The cheaper recipe of 2026-12-17 (3989a8f, docs/log/2026-12-17-bearing-recipe.md) used the
+# same: 16.7 % -> 27.1 % on 48 val episodes.
 #   python -m memnav.lit fit --config configs/ppo/cpu.yaml --config configs/ppo/variants/rl_baseline.yaml \
 #     --config configs/il/finetune_cpu.yaml --config configs/il/finetune_bearing_cpu.yaml \
 #     --model.init_checkpoint IL_LAST.ckpt --model.model.bearing_checkpoint BEARING_BEST.ckpt \

@@ -1,4 +1,4 @@
-# The near-goal input (not in the paper; docs/imitation.md, nineteenth session): the policy
+# The near-goal input (not in the paper; docs/log/2026-12-21-near-goal-input.md): the policy
 # also reads a frozen near-goal detector's probability that the goal is within the success
 # radius (configs/near_goal/cpu.yaml trains one: ~9 min of 2,400 steps on this VM after 10 min
 # of rendering). Imitation labels STOP inside the radius, so a clone that reads it can learn

@@ -5,7 +5,7 @@
 # 1 m, 3 at 1-3 m, 1 beyond; any heading), no expert needed:
 #   python -m memnav.lit fit --config configs/near_goal/cpu.yaml \
 #     --model.near_goal.stage1_checkpoint STAGE1.ckpt
-# Measured: docs/results.md (eighteenth session).
+# Measured: docs/log/2026-12-21-near-goal-detector.md (2026-12-21, e006d9b).
 seed_everything: 0
 trainer:
   accelerator: cpu

@@ -1,4 +1,4 @@
-"""``python -m memnav.eval {run,baselines,table,failures,paired,pool,pictures,video,blind,
+"""``python -m memnav.eval {run,baselines,table,failures,paired,pool,report,pictures,video,blind,
   curve,stop-rule,oracle}``.
 
 * ``run``: one agent (``policy:CKPT``, ``sptm``, ``forward``, ``random``, ``oracle``,
@@ -20,6 +20,9 @@
   or memory positions; a trajectory's closest approach to the goal is kept) that ``table``,
   ``failures`` and ``paired`` read: a run's results kept in the repository outlive its
   ``runs/`` folder, so later seeds can be paired with it.
+* ``report``: the results tables of ``docs/results.md`` and ``README.md``, built from the
+  kept episodes files that ``docs/episodes/registry.yaml`` names (``memnav.eval.report``);
+  ``--check`` fails where a doc differs.
 * ``pictures``: best/worst trajectories and memory positions from an ``episodes.json``.
 * ``video``: an mp4 of one episode of a trained policy (or a baseline).
 * ``blind``: the best blind walkers (random / forward-only, frequencies tuned on the same
@@ -427,6 +430,17 @@ def stop_rule(args) -> dict:
     return out
 
 
+def report(args) -> None:
+    from memnav.eval.report import report as build_report
+
+    problems, written = build_report(args.root, check=args.check)
+    if problems:
+        raise SystemExit("report" + (" --check" if args.check else "") + ":\n  " +
+                         "\n  ".join(problems) + ("\n(run `python -m memnav.eval report` and "
+                                                  "commit the docs it writes)" if args.check else ""))
+    print("\n".join(f"wrote {f}" for f in written) if written else "the docs are up to date")
+
+
 @one_line_errors
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m memnav.eval", description=__doc__,
@@ -546,8 +560,15 @@ def main(argv: list[str] | None = None) -> None:
     o.add_argument("--seed", type=int, default=0)
     o.add_argument("--json", type=Path, default=Path("runs/oracle.json"))
     o.add_argument("--render", action="store_true", help="also render observations (slower)")
+    rp = sub.add_parser("report", help="the results tables of docs/results.md and README.md, "
+                                       "built from docs/episodes/registry.yaml")
+    rp.add_argument("--check", action="store_true",
+                    help="write nothing; fail where a doc differs from what the report builds")
+    rp.add_argument("--root", type=Path, default=Path("."), help="the checkout")
     args = p.parse_args(argv)
     _check_outputs(args)
+    if args.which == "report":  # nor here
+        return report(args)
     if args.which == "curve":  # no GL needed
         return curve(args)
     if args.which == "paired":  # nor here

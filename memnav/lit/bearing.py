@@ -44,7 +44,7 @@ class BearingConfig:
     """Its normalisation without a stage-1 checkpoint."""
     frozen: bool = False
     """Keep the per-view CNN fixed (only the head trains; measured far worse: 43 degrees
-    median error against 27.5 trained, docs/imitation.md)."""
+    median error against 27.5 trained, docs/log/2026-12-16-closed-loop-protocol.md)."""
     views: int = 4
     """Views per panorama."""
     size: int = 64

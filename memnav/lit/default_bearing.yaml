@@ -1,6 +1,6 @@
 # The goal-bearing stage at the main job's scale (not in the paper; `pipeline(bearing=[...])` in
 # memnav/lit/cli.py runs it between stage 1 and imitation; `python -m memnav.lit fit` with no
-# arguments leaves it out: at this budget it did not pay, docs/imitation.md, eighth session): a
+# arguments leaves it out: at this budget it did not pay, docs/log/2026-12-17-bearing-stage.md): a
 # network that says where the goal lies, trained on the imitation stage's round-0 expert
 # episodes (the same task, camera, workers and seed as memnav/lit/default_il.yaml: one
 # collection serves both), from stage 1's per-view CNN (set as stage1_checkpoint).

@@ -1,9 +1,9 @@
 """Colour jitter (brightness, contrast, saturation, hue) as one colour matrix and offset per image.
 
 kornia's ColorJitter shifts hue through HSV and back, pixel by pixel: on a 2-core CPU it runs at
-~600 views of 64² a second (docs/results.md, fifteenth session), the data-augmentation variant's
-bottleneck. Each of the four adjustments is affine in RGB, so their composition is one matrix and
-one offset per image, applied by a single batched matmul:
+~600 views of 64² a second (docs/log/2026-12-20-stop-cost-lt-memory.md), the data-augmentation
+variant's bottleneck. Each of the four adjustments is affine in RGB, so their composition is one
+matrix and one offset per image, applied by a single batched matmul:
 
 - brightness ``b``: ``x -> b x`` (torchvision's multiplicative factor);
 - contrast ``c``: ``x -> c x + (1 - c) mean(grey(x))``, the image's mean grey;

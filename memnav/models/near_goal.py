@@ -2,9 +2,10 @@
 
 Not in the paper. The fine-tuned policies walk past goals (44-63 % of their failed easy
 episodes pass within 1 m), and neither the goal-bearing network's distance nor stage 1's
-R(x_t, goal) says "here" sharply enough to STOP on (docs/results.md). This network is trained
-for exactly that question (``memnav.lit.near_goal``) on poses rendered around goals of many
-procedural houses, at any heading; ``memnav.eval.stop_rule`` STOPs on its probability.
+R(x_t, goal) says "here" sharply enough to STOP on (docs/log/2026-12-20-data-aug-stop-rule.md).
+This network is trained for exactly that question (``memnav.lit.near_goal``) on poses rendered
+around goals of many procedural houses, at any heading; ``memnav.eval.stop_rule`` STOPs on its
+probability.
 
 A siamese per-view CNN, a learned match of every current view with every goal view, and an
 MLP scored once per quarter-turn roll of the current views; the logit is the soft maximum of

@@ -1,8 +1,9 @@
-# Issue 5's learning demonstration on a CPU (docs/results.md), the "frozen-encoder recipe":
+# Issue 5's learning demonstration on a CPU (docs/log/2026-12-12-stage2-cpu.md), the
+# "frozen-encoder recipe":
 # PPO on 4 train houses, easy episodes, one hour, composed on the CPU base. The paper's policy
 # and reward do not learn in an hour here (every variant tried settled on stopping at once or
-# turning in place; docs/results.md); this fragment changes what the short budget cannot
-# afford (none of it is in the paper):
+# turning in place; docs/log/2026-12-12-stage2-cpu.md); this fragment changes what the short
+# budget cannot afford (none of it is in the paper):
 #  - task.progress_mode best: only a new closest approach to the goal pays (paper: every
 #    decrease, so a policy that cannot navigate yet learns that moving costs and stops at once);
 #  - model.goal_reachability: the policy also reads R(x_t, goal), the frozen stage-1 network's

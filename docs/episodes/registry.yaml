@@ -1,0 +1,28 @@
+# The rows of the results tables: `python -m memnav.eval report` builds them from these
+# episodes files (this folder) and writes them into docs/results.md and README.md between
+# their `<!-- report:NAME -->` markers; `--check` (a test of the suite) fails where a doc
+# differs. A row's command comes from its file's provenance header. `wall`: the policy's
+# wall time on the 2-core VM (clone + PPO, after the shared stages), as the run measured it.
+# `readme: true` rows also go into the README's short table.
+tables:
+  test400:
+    title: "Test split, 8 held-out houses × 50 episodes (easy / medium / hard / extra round robin), greedy, 500 steps"
+    protocol: test400
+    rows:
+      - {label: "RL baseline + near input, seed 0", file: hard05_seed0_rl_baseline_near_input.json, wall: "33 min", readme: true}
+      - {label: "RL baseline + near input, seed 1", file: hard05_seed1_rl_baseline_near_input.json, wall: "24 min"}
+      - {label: "RL baseline + near input, seed 2", file: hard05_seed2_rl_baseline_near_input.json, wall: "33 min"}
+      - {label: "+ data augmentation + near input, seed 0", file: hard05_seed0_data_aug_near_input.json, wall: "45 min (clone 16.7 + PPO 27.9)", readme: true}
+      - {label: "+ episodic memory + near input, seed 0", file: hard05_seed0_ep_memory_near_input.json, wall: "PPO 17 min; clone 73 min beside other runs (seed 1's alone: 21)", readme: true}
+      - {label: "+ episodic memory + near input, seed 1", file: hard05_seed1_ep_memory_near_input.json, wall: "41 min"}
+      - {label: "+ episodic memory + near input, seed 2", file: hard05_seed2_ep_memory_near_input.json, wall: "37 min"}
+      - {label: "+ long-term memory + near input, seed 0", file: hard05_seed0_lt_memory_near_input.json, wall: "53 min"}
+      - {label: "+ episodic memory with augmentation + near input, seed 0 (the paper's variant)", file: hard05_seed0_ep_memory_aug_near_input.json, wall: "57 min (clone 22.9 + PPO 33.8)", readme: true}
+    references:
+      - {label: "SPTM (paper's appendix D; explores each house first, ends by itself within 1 m)", file: test400_sptm.json, readme: true}
+    paper:
+      source: "the paper's Table 1 (Habitat + Gibson, 500M env steps per model on GPUs; no extra bin)"
+      groups: [easy, medium, hard, overall]
+      rows:
+        "Ours (episodic memory, RGB), the paper": {easy: [0.78, 0.63], medium: [0.70, 0.57], hard: [0.60, 0.48], overall: [0.69, 0.56]}
+        "SPTM, the paper": {easy: [0.64, 0.35], medium: [0.52, 0.27], hard: [0.36, 0.19], overall: [0.51, 0.27]}
