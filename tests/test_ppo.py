@@ -263,6 +263,21 @@ def test_update_logs_means_over_all_minibatches(monkeypatch):
     assert calls[0] == pytest.approx(0.0, abs=1e-6) and max(calls) > 0  # moves after a step
 
 
+def test_the_progress_bar_counts_env_steps_to_the_budget():
+    """PPO's bar shows env steps against ppo.max_env_steps, not optimiser steps."""
+    from memnav.lit.callbacks import EnvStepProgressBar
+
+    torch.manual_seed(0)
+    m = PPOModule(**tiny(ppo=dict(max_env_steps=48)))
+    bar = EnvStepProgressBar()
+    trainer = L.Trainer(max_steps=-1, max_epochs=-1, accelerator="cpu", logger=False,
+                        enable_checkpointing=False, callbacks=[bar], enable_model_summary=False)
+    trainer.fit(m)
+    assert m.env_steps == 48  # 4 updates of 2 envs x 6 steps
+    assert bar.train_progress_bar.n == 48 and bar.train_progress_bar.total == 48
+    assert trainer.global_step == 4 * 2  # the optimiser steps it used to count
+
+
 def test_bad_options():
     with pytest.raises(ValueError, match="reachability_checkpoint"):
         PPOModule(**tiny(model=dict(memory="episodic")))
@@ -642,6 +657,16 @@ def test_learning_curve_config_trains_with_a_stage1_encoder(stage1_ckpt, tmp_pat
                                     "metrics.csv")))
     freq = [float(rows[-1][f"actions/{a}"]) for a in ("stop", "forward", "left", "right")]
     assert abs(sum(freq) - 1) < 1e-5
+    # the same run logs to TensorBoard beside the CSV, the same scalars
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = list((tmp_path / "ppo_learning_curve_cpu" / "version_0" / "tensorboard").glob(
+        "events.out.tfevents.*"))
+    assert len(events) == 1
+    acc = EventAccumulator(str(events[0]))
+    acc.Reload()
+    assert "actions/stop" in acc.Tags()["scalars"]
+    assert acc.Scalars("actions/stop")[-1].value == pytest.approx(float(rows[-1]["actions/stop"]))
 
 
 def test_sigterm_stops_at_the_next_step_with_the_last_update_checkpointed(tmp_path):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import lightning as L
 import torch
+from lightning.pytorch.callbacks import TQDMProgressBar
 
 from memnav import interrupt
 from memnav.atomic import write_json_atomic
@@ -206,3 +207,36 @@ class StopOnSignal(L.Callback):
         resume = (f"python -m memnav.lit fit --config {config} --ckpt_path {path}"
                   if config.exists() else f"--ckpt_path {path}")
         return str(path), resume
+
+
+class EnvStepProgressBar(TQDMProgressBar):
+    """Lightning's bar, but a module that counts env steps (PPO's ``env_steps``) shows those,
+    summed over ranks, against ``ppo.max_env_steps`` where set: an optimiser step or an
+    update means nothing to a reader of RL curves. Other modules' bars are unchanged."""
+
+    @staticmethod
+    def _env_steps(trainer, pl_module) -> tuple[int, int | None] | None:
+        if not isinstance(getattr(pl_module, "env_steps", None), int):
+            return None
+        ppo = getattr(pl_module, "ppo", None)
+        return (pl_module.env_steps * max(1, trainer.world_size),
+                getattr(ppo, "max_env_steps", None) or None)
+
+    def on_train_epoch_start(self, trainer, pl_module) -> None:
+        super().on_train_epoch_start(trainer, pl_module)
+        counted = self._env_steps(trainer, pl_module)
+        if counted is not None and self.train_progress_bar is not None:
+            bar = self.train_progress_bar
+            bar.total, bar.unit = counted[1], " env steps"
+            bar.n = bar.initial = counted[0]
+            bar.set_description("env steps")
+            bar.refresh()
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        counted = self._env_steps(trainer, pl_module)
+        if counted is None:
+            return super().on_train_batch_end(trainer, pl_module, outputs, batch, batch_idx)
+        if self.train_progress_bar is not None and not self.train_progress_bar.disable:
+            self.train_progress_bar.n = counted[0]
+            self.train_progress_bar.set_postfix(self.get_metrics(trainer, pl_module))
+            self.train_progress_bar.refresh()

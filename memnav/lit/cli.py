@@ -24,14 +24,14 @@ from pathlib import Path
 
 import lightning as L
 import yaml
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import ModelCheckpoint, TQDMProgressBar
 from lightning.pytorch.cli import LightningCLI
 from lightning.pytorch.utilities.exceptions import SIGTERMException
 
 from memnav import interrupt
 from memnav.cli_errors import one_line, one_line_errors
-from memnav.lit.callbacks import (LearningCurve, ReachabilityPictures, RunSummary,
-                                  StopOnSignal, run_dir)
+from memnav.lit.callbacks import (EnvStepProgressBar, LearningCurve, ReachabilityPictures,
+                                  RunSummary, StopOnSignal, run_dir)
 from memnav.lit.checkpoint_io import AtomicCheckpointIO
 from memnav.lit.config_checks import check_config
 from memnav.lit.run_lock import RunLock
@@ -165,11 +165,30 @@ def last_checkpoint(cfg) -> tuple[Path | None, str]:
                   f"{base} (no runs there)")
 
 
+def with_tensorboard(loggers: list) -> list:
+    """``loggers`` with a TensorBoard logger beside each run's CSV logger, writing into the
+    same run directory (``<save_dir>/<name>/version_N/tensorboard``): ``tensorboard --logdir
+    runs`` shows every stage, and checkpoints stay where the CSV logger puts them (the first
+    logger names the directory)."""
+    from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
+
+    if any(isinstance(lg, TensorBoardLogger) for lg in loggers):
+        return loggers
+    extra = [TensorBoardLogger(lg.save_dir, name=lg.name, version=lg.version,
+                               sub_dir="tensorboard", default_hp_metric=False)
+             for lg in loggers if isinstance(lg, CSVLogger)]
+    return list(loggers) + extra
+
+
 class MemnavCLI(LightningCLI):
     def instantiate_trainer(self, **kwargs) -> L.Trainer:
         trainer = super().instantiate_trainer(**kwargs)
         # set here rather than as trainer defaults: they stay out of the saved config.yaml
         trainer.strategy.checkpoint_io = AtomicCheckpointIO()
+        trainer.loggers = with_tensorboard(trainer.loggers)
+        for k, cb in enumerate(trainer.callbacks):  # PPO's bar counts env steps
+            if type(cb) is TQDMProgressBar:
+                trainer.callbacks[k] = EnvStepProgressBar(cb.refresh_rate, cb.process_position)
         if not any(isinstance(cb, StopOnSignal) for cb in trainer.callbacks):
             trainer.callbacks.append(StopOnSignal())
         if self.subcommand == "fit" and trainer.is_global_zero:
