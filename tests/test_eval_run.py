@@ -74,3 +74,27 @@ def test_the_cli_names_a_bad_protocol_and_a_bad_agent(tmp_path):
     r = cli("--agent", "sptm", "--protocol", "heldout48")
     assert r.returncode == 2 and "--agent sptm needs --reachability-checkpoint" in r.stderr
     assert not (tmp_path / "o" / "episodes.json").exists()
+
+
+def test_a_protocol_without_sliding_scores_the_same_episodes_with_blocked_moves(tmp_path):
+    """``allow_sliding: false`` (``configs/eval/test400_nosliding.yaml``): the same
+    episodes, moves into obstacles stay put; a protocol with sliding keeps the key it had
+    before the option existed, so results and recipe stages filed under it still match."""
+    from dataclasses import replace
+
+    from memnav.eval.protocol import load_protocol
+    from memnav.lit.options import EvalConfig
+
+    with_, without = load_protocol("test400"), load_protocol("test400_nosliding")
+    assert "allow_sliding" not in with_.key()
+    assert without.key() == {**with_.key(), "allow_sliding": False}
+    assert without.eval_flags() == with_.eval_flags() + ["--no-sliding"]
+    assert without.lit_overrides()[-2:] == ["--model.evaluation.allow_sliding", "false"]
+    assert EvalConfig(protocol="test400_nosliding").allow_sliding is False
+    stiff = replace(TINY, name="tiny_stiff", allow_sliding=False)
+    a = _episodes(run("forward", TINY, tmp_path / "slide"))
+    b = _episodes(run("forward", stiff, tmp_path / "stiff"))
+    assert [e["episode_id"] for e in a] == [e["episode_id"] for e in b]
+    # walking straight on: with sliding it drifts along what it hits, without it stops dead
+    assert sum(e["collisions"] for e in b) > 0
+    assert sum(e["path_length"] for e in b) < sum(e["path_length"] for e in a)

@@ -710,3 +710,19 @@ def test_a_fit_cut_inside_a_round_marks_it_incomplete_and_a_resume_completes_it(
     trainer([]).fit(resumed, ckpt_path=str(tmp_path / "cut.ckpt"))
     assert [p["round"] for p in resumed.curve] == [0, 1]
     assert "complete" not in resumed.curve[1]
+
+
+def test_sliding_off_is_another_collection_and_sliding_on_keeps_the_old_key():
+    """The expert's episodes depend on the motion: a collection without sliding gets its own
+    directory, while the default keeps the key datasets had before the option existed."""
+    from dataclasses import replace
+
+    from memnav.envs.motion import MotionConfig
+    from memnav.lit.expert_data import collection_settings, settings_key
+
+    cfg = corridor_config()
+    on = collection_settings(cfg, 2, 0)
+    off = collection_settings(replace(cfg, motion=MotionConfig(allow_sliding=False)), 2, 0)
+    assert on["motion"] == {"forward_step": 0.25, "turn_angle": 10.0}
+    assert off["motion"] == {**on["motion"], "allow_sliding": False}
+    assert settings_key(on) != settings_key(off)

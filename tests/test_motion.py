@@ -65,6 +65,35 @@ def test_sliding_never_penetrates(room_mover, start, actions):
         assert room_mover.grid.is_navigable(pose.x, pose.y), (pose, a)
 
 
+@settings(max_examples=200, deadline=None)
+@given(start=st.integers(0, 10_000), yaw=st.floats(-math.pi, math.pi))
+def test_without_sliding_a_blocked_move_does_not_happen(room_mover, start, yaw):
+    """Habitat's allow_sliding=False: from any pose of the island, MOVE_FORWARD either goes
+    the whole step straight ahead (as with sliding, no collision) or leaves the pose as it
+    was with the collision flag set; sliding on is unchanged by the option."""
+    cells = np.argwhere(room_mover.grid.island)
+    i, j = cells[start % len(cells)]
+    g = room_mover.grid
+    p = Pose(g.origin[0] + (j + 0.5) * g.res, g.origin[1] + (i + 0.5) * g.res, yaw)
+    stiff = Mover(g, MotionConfig(allow_sliding=False))
+    q, hit = stiff.step(p, Action.MOVE_FORWARD)
+    slid, slid_hit = room_mover.step(p, Action.MOVE_FORWARD)
+    if hit:
+        assert q == p and slid_hit  # a blocked move: no motion at all
+    else:
+        assert (q.x, q.y) == (pytest.approx(p.x + 0.25 * math.cos(yaw)),
+                              pytest.approx(p.y + 0.25 * math.sin(yaw)))
+        assert (q, hit) == (slid, slid_hit)
+    assert stiff.step(p, Action.TURN_LEFT) == room_mover.step(p, Action.TURN_LEFT)
+
+
+def test_without_sliding_walking_into_a_wall_stays_put(room_mover):
+    stiff = Mover(room_mover.grid, MotionConfig(allow_sliding=False))
+    p = Pose(1.0, 0.25, -math.pi / 4)  # where sliding carries the agent east along the wall
+    assert stiff.step(p, Action.MOVE_FORWARD) == (p, True)
+    assert room_mover.step(p, Action.MOVE_FORWARD)[0].x - p.x > 0.12
+
+
 def test_grid_config_validation():
     with pytest.raises(ValueError, match="height_band"):
         GridConfig(height_band=(1.0, 0.5))

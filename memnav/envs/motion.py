@@ -32,6 +32,11 @@ class MotionConfig:
     """Metres moved by MOVE_FORWARD when nothing is in the way."""
     turn_angle: float = 10.0
     """Degrees turned by TURN_LEFT (counter-clockwise) and TURN_RIGHT."""
+    allow_sliding: bool = True
+    """A blocked MOVE_FORWARD slides along the obstacle (Habitat's and the paper's default).
+    False is Habitat's ``allow_sliding=False``: a move that would hit an obstacle does not
+    happen at all (the pose stays, the collision flag is set), so a policy cannot shortcut
+    along walls (Monaci et al. 2025)."""
 
     def __post_init__(self):
         if self.forward_step <= 0 or self.turn_angle <= 0:
@@ -87,6 +92,8 @@ class Mover:
                 x, y = x + d[0], y + d[1]
                 continue
             collided = True
+            if not self.config.allow_sliding:
+                return pose, True
             i, j = grid.to_cell(x, y)
             n = self._normal[i, j]
             into = float(d @ n)

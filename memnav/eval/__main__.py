@@ -66,6 +66,8 @@ def _env_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--size", type=int, default=64, help="pixels per view side")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-steps", type=int, default=500, help="episode step limit")
+    p.add_argument("--no-sliding", action="store_true",
+                   help="blocked moves do not slide (Habitat's allow_sliding=False)")
 
 
 def _agent_args(p: argparse.ArgumentParser) -> None:
@@ -89,7 +91,7 @@ def _env_config(args, render: bool = True):
     cam = CameraConfig(views=args.views, height=args.size, width=args.size)
     return eval_config(args.split, args.scenes, args.episodes_per_scene, tuple(args.difficulties),
                        cam, max_steps=args.max_steps, render_observations=render,
-                       source=args.source)
+                       source=args.source, allow_sliding=not args.no_sliding)
 
 
 def _env(args, render: bool = True):

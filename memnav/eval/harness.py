@@ -17,6 +17,7 @@ import numpy as np
 
 from memnav.envs.assets.sources import resolve_scenes
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
+from memnav.envs.motion import MotionConfig
 from memnav.envs.render import CameraConfig
 from memnav.envs.scene_ids import SceneSplits
 
@@ -37,15 +38,18 @@ class Agent(Protocol):
 def eval_config(split: str = "test", num_scenes: int | None = None, episodes_per_scene: int = 20,
                 difficulties: tuple[str, ...] = EVAL_DIFFICULTIES, camera: CameraConfig | None = None,
                 splits: SceneSplits | None = None, max_steps: int = 500,
-                render_observations: bool = True, source=None) -> ImageNavConfig:
+                render_observations: bool = True, source=None,
+                allow_sliding: bool = True) -> ImageNavConfig:
     """The env config of an evaluation: the first ``num_scenes`` houses of ``split``, or of
-    ``source`` (any scene source: your scans, a directory, ``memnav.envs.assets.sources``)."""
+    ``source`` (any scene source: your scans, a directory, ``memnav.envs.assets.sources``);
+    ``allow_sliding=False``: blocked moves do not slide (``MotionConfig.allow_sliding``)."""
     ids = list(resolve_scenes(source)) if source else (splits or SceneSplits()).scene_ids(split)
     ids = ids[:num_scenes] if num_scenes else ids
     return ImageNavConfig(scenes=tuple(ids), episodes_per_scene=episodes_per_scene,
                           difficulties=tuple(difficulties), max_steps=max_steps,
                           camera=camera or CameraConfig(), shuffle_scenes=False,
-                          render_observations=render_observations)
+                          render_observations=render_observations,
+                          motion=MotionConfig(allow_sliding=allow_sliding))
 
 
 def run_episode(agent: Agent, env: ImageNavEnv, obs: dict, info: dict, trajectories: bool = True,

@@ -32,6 +32,9 @@ class Protocol:
     """Episode step limit, for every method."""
     seed: int = 0
     """The episode stream's seed (and a sampled policy's)."""
+    allow_sliding: bool = True
+    """Blocked moves slide along obstacles (the paper's and Habitat's default); False: they
+    do not happen (``MotionConfig.allow_sliding``), on the same episodes."""
 
     @property
     def episodes(self) -> int:
@@ -43,15 +46,18 @@ class Protocol:
         return {"test": "test", "val": "validate"}.get(self.split, "test")
 
     def key(self) -> dict:
-        """What the episodes depend on (the name does not)."""
-        return {k: v for k, v in asdict(self).items() if k != "name"}
+        """What the results depend on (the name does not; sliding on, the default, is left
+        out, so the protocols from before the option keep their key)."""
+        return {k: v for k, v in asdict(self).items()
+                if k != "name" and not (k == "allow_sliding" and v)}
 
     def lit_overrides(self) -> list[str]:
         return ["--model.evaluation.scenes", str(self.scenes),
                 "--model.evaluation.episodes_per_scene", str(self.episodes_per_scene),
                 "--model.evaluation.difficulties", "[" + ",".join(self.difficulties) + "]",
                 "--model.evaluation.max_steps", str(self.max_steps),
-                "--model.evaluation.seed", str(self.seed)]
+                "--model.evaluation.seed", str(self.seed),
+                *([] if self.allow_sliding else ["--model.evaluation.allow_sliding", "false"])]
 
     def write(self, folder: Path) -> Path:
         """This protocol as ``folder/NAME.yaml`` (its fields; the file's stem is its name):
@@ -67,7 +73,8 @@ class Protocol:
     def eval_flags(self) -> list[str]:
         return ["--split", self.split, "--scenes", str(self.scenes), "--episodes-per-scene",
                 str(self.episodes_per_scene), "--difficulties", *self.difficulties,
-                "--max-steps", str(self.max_steps), "--seed", str(self.seed)]
+                "--max-steps", str(self.max_steps), "--seed", str(self.seed),
+                *([] if self.allow_sliding else ["--no-sliding"])]
 
 
 def list_protocols() -> list[str]:

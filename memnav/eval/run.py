@@ -155,7 +155,7 @@ def env_config(protocol: Protocol, camera: CameraConfig, render: bool = True):
 
     return eval_config(protocol.split, protocol.scenes, protocol.episodes_per_scene,
                        protocol.difficulties, camera, max_steps=protocol.max_steps,
-                       render_observations=render)
+                       render_observations=render, allow_sliding=protocol.allow_sliding)
 
 
 def provenance(agent: str, checkpoint: str | None, protocol: Protocol, extra: dict) -> dict:

@@ -118,6 +118,15 @@ OLD_GOALS_PER_START = 10
 """Episodes per start of the datasets collected before ``goals_per_start`` existed."""
 
 
+def _motion_key(motion) -> dict[str, Any]:
+    """The motion settings of a collection; sliding on (the default) is left out, so the
+    datasets collected before ``allow_sliding`` existed keep their key."""
+    out = asdict(motion)
+    if out.get("allow_sliding", True):
+        out.pop("allow_sliding", None)
+    return out
+
+
 def collection_settings(cfg, workers: int, seed: int, rank: int = 0,
                         world_size: int = 1) -> dict[str, Any]:
     """What decides a collection's episodes (``settings_key`` names its directory): the env
@@ -130,7 +139,7 @@ def collection_settings(cfg, workers: int, seed: int, rank: int = 0,
            "difficulties": list(cfg.difficulties), "max_steps": cfg.max_steps,
            "camera": asdict(cfg.camera), "success_distance": cfg.success_distance,
            "workers": workers, "seed": seed,
-           "motion": asdict(cfg.motion), "grid": asdict(cfg.grid),
+           "motion": _motion_key(cfg.motion), "grid": asdict(cfg.grid),
            "rank": rank, "world_size": world_size}
     if cfg.goals_per_start != OLD_GOALS_PER_START:  # datasets from before the option
         out["goals_per_start"] = cfg.goals_per_start  # used 10 and keep their key

@@ -188,6 +188,8 @@ class EvalConfig:
     """Episode stream and sampling."""
     max_steps: int | None = None
     """Episode step limit (None: the task's)."""
+    allow_sliding: bool = True
+    """Blocked moves slide along obstacles (paper, Habitat); False: they do not happen."""
     source: Sources = None
     """Evaluate on these scenes instead of the val/test split (any scene source)."""
     during_fit: bool = False
@@ -215,7 +217,8 @@ class EvalConfig:
             from memnav.eval.protocol import load_protocol
 
             p = load_protocol(self.protocol)
-            for name in ("scenes", "episodes_per_scene", "difficulties", "max_steps", "seed"):
+            for name in ("scenes", "episodes_per_scene", "difficulties", "max_steps", "seed",
+                         "allow_sliding"):
                 object.__setattr__(self, name, getattr(p, name))
         if self.stop_detector is not None and self.stop_below is not None:
             raise ValueError("evaluation: stop_below (the goal-bearing network's rule) and "

@@ -44,7 +44,8 @@ class PolicyEvaluation:
         e, c = self.evaluation, self.agent_config
         return eval_config(split, e.scenes, e.episodes_per_scene, tuple(e.difficulties),
                            CameraConfig(views=c.views, height=c.size, width=c.size),
-                           max_steps=e.max_steps or self.task.max_steps, source=e.source)
+                           max_steps=e.max_steps or self.task.max_steps, source=e.source,
+                           allow_sliding=e.allow_sliding)
 
     def _eval_loader(self, split: str) -> DataLoader:
         """Batches are stream positions: this shard's houses, ``EvalConfig.shard``."""
