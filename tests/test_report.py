@@ -98,3 +98,11 @@ def test_a_row_of_another_protocol_is_refused(tmp_path):
                                            "commit": "b" * 40})
     with pytest.raises(ValueError, match=r"a\.json: protocol 'val128', but tables\.tiny"):
         build(root)
+
+
+def test_a_recipe_stamped_protocol_is_read_by_its_name(tmp_path):
+    """Files a recipe stamps carry the protocol as a mapping (its fields and name)."""
+    root = _checkout(tmp_path, provenance={"recipe": "rl_baseline_cpu", "seed": 0,
+                                           "protocol": {"name": "tiny", "split": "test"},
+                                           "commit": "c" * 40})
+    assert "`python -m memnav.recipes run rl_baseline_cpu --seed 0`" in build(root)["tiny"]

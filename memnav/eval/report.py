@@ -60,12 +60,18 @@ def load_row(entry: dict, root: Path, where: str) -> Row:
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise _fail(str(path), f"not an episodes file memnav wrote ({e})") from e
     prov = data.get("provenance")
-    if not isinstance(prov, dict) or not prov.get("commit") or not prov.get("protocol"):
+    if not isinstance(prov, dict) or not prov.get("commit") or not protocol_name(prov):
         raise _fail(str(path), "no provenance header (commit and protocol): the report shows "
                                "only results that say what made them")
     header = {k: v for k, v in data.items() if k != "episodes"}
     return Row(entry["label"], path, header, episodes, str(entry.get("wall", "")),
                bool(entry.get("readme", False)))
+
+
+def protocol_name(prov: dict) -> str | None:
+    """The protocol a file ran: a name, or (files a recipe stamped) a mapping with one."""
+    p = prov.get("protocol")
+    return p.get("name") if isinstance(p, dict) else p
 
 
 def command_args(prov: dict) -> list[str] | None:
@@ -109,8 +115,8 @@ def _check_same_episodes(rows: list[Row], protocol: str, where: str) -> None:
     """Every row of a table ran the table's protocol, on the same episode ids."""
     ids = None
     for r in rows:
-        if r.provenance.get("protocol") != protocol:
-            raise _fail(str(r.path), f"protocol {r.provenance.get('protocol')!r}, but {where} "
+        if protocol_name(r.provenance) != protocol:
+            raise _fail(str(r.path), f"protocol {protocol_name(r.provenance)!r}, but {where} "
                                      f"is a table of protocol {protocol!r}")
         mine = sorted(e["episode_id"] for e in r.episodes)
         if ids is None:
