@@ -171,7 +171,8 @@ def test_run_caches_stages_writes_manifests_and_dry_run_plans_what_runs(tmp_path
     assert len(episodes["episodes"]) == 2
     prov = episodes["provenance"]
     assert prov["recipe"] == "tiny_recipe" and prov["seed"] == 0 and prov["git"]["commit"] == head
-    assert prov["inputs"]["ckpt_path"] == fit["key"] and prov["protocol"]["scenes"] == 1
+    assert prov["inputs"]["ckpt_path"] == fit["key"] and prov["protocol_fields"]["scenes"] == 1
+    assert prov["protocol"] == test_stage["spec"]["protocol"]["name"]  # a name, as `eval run` writes
     assert (out / "tiny_recipe" / "seed0" / "table.md").read_text().count("| ours |") == 1
 
     # again: everything cached; another seed: only the seeded stages run

@@ -106,3 +106,10 @@ def test_a_recipe_stamped_protocol_is_read_by_its_name(tmp_path):
                                            "protocol": {"name": "tiny", "split": "test"},
                                            "commit": "c" * 40})
     assert "`python -m memnav.recipes run rl_baseline_cpu --seed 0`" in build(root)["tiny"]
+
+
+def test_a_file_of_an_untrained_agent_shows_its_evaluation_command(tmp_path):
+    root = _checkout(tmp_path, provenance={"agent": "oracle", "protocol": "tiny",
+                                           "commit": "d" * 40, "recipe": None, "seed": None})
+    assert ("`python -m memnav.eval run --agent oracle --protocol tiny --workers 2` (at "
+            "ddddddd)") in build(root)["tiny"]

@@ -24,6 +24,8 @@ from memnav.eval.metrics import Estimate, aggregate
 GROUPS = ("easy", "medium", "hard", "extra", "overall")
 REGISTRY = "docs/episodes/registry.yaml"
 DOCS = {"results": "docs/results.md", "readme": "README.md"}
+UNTRAINED = ("oracle", "forward", "random", "blind")
+"""Agents a file's own ``memnav.eval run`` command reproduces without a trained network."""
 """Each block's document: ``results`` holds the full tables, ``readme`` the short one."""
 
 
@@ -83,8 +85,14 @@ def command_args(prov: dict) -> list[str] | None:
 
 
 def command(prov: dict) -> str:
-    """The command cell of a row."""
+    """The command cell of a row: the recipe that makes the file, else the evaluation that
+    made it (an agent needing no trained network, on the table's protocol), else its
+    commit."""
     args = command_args(prov)
+    agent = str(prov.get("agent") or "")
+    if args is None and agent in UNTRAINED and prov.get("commit"):
+        return (f"`python -m memnav.eval run --agent {agent} --protocol {protocol_name(prov)} "
+                f"--workers 2` (at {str(prov['commit'])[:7]})")
     if args is None:
         return f"commit {str(prov.get('commit'))[:7]} (no current recipe)"
     stage = prov.get("stage")

@@ -215,6 +215,13 @@ def _blind(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, 
     return {"blind": out}, {}
 
 
+def _protocol_name(stage: PlannedStage) -> dict:
+    """The protocol's name for a stamp, as ``memnav.eval run`` names it in the file (whose
+    ``protocol_fields`` hold the fields)."""
+    spec = stage.spec.get("protocol")
+    return {"protocol": spec["name"]} if isinstance(spec, dict) and spec.get("name") else {}
+
+
 def _stamp(path: Path, provenance: dict) -> None:
     """An episodes file (a JSON mapping with ``episodes``) gets its ``provenance``."""
     if path.suffix != ".json":
@@ -288,7 +295,7 @@ def execute(plan: Plan, stage: PlannedStage, echo: bool = True) -> str:
         if lead:
             for path in outputs.values():
                 _stamp(path, {"recipe": plan.recipe.name, "seed": plan.seed, "stage": stage.name,
-                              "key": stage.key, "protocol": stage.spec.get("protocol"),
+                              "key": stage.key, **_protocol_name(stage),
                               "inputs": {k: v["key"] for k, v in base["inputs"].items()},
                               "git": record["git"]})
             mf.write_manifest(stage.dir, mf.ended({**record, **extra}, "done", outputs))
