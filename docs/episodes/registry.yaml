@@ -21,6 +21,8 @@ tables:
       - {label: "+ episodic memory with augmentation + near input, seed 0 (the paper's variant)", file: hard05_seed0_ep_memory_aug_near_input.json, wall: "57 min (clone 22.9 + PPO 33.8)", readme: true}
     references:
       - {label: "SPTM (paper's appendix D; explores each house first, ends by itself within 1 m)", file: test400_sptm.json, readme: true}
+      - {label: "best blind walker (tuned on these episodes: forward × 8, then STOP)", file: test400_blind.json, readme: true}
+      - {label: "oracle (the shortest-path follower)", file: test400_oracle.json}
     paper:
       source: "the paper's Table 1 (Habitat + Gibson, 500M env steps per model on GPUs; no extra bin)"
       groups: [easy, medium, hard, overall]
