@@ -349,4 +349,7 @@ def test_every_committed_episodes_file_carries_its_provenance():
         assert len(d["episodes"]) == p.episodes and d["split"] == p.split, f
         assert {e["scene_id"] for e in d["episodes"]} == {
             f"house_{(200000 if p.split == 'test' else 100000) + k}" for k in range(p.scenes)}, f
-        assert prov["recipe"] is None or prov["recipe"] in recipes, f
+        # made by a recipe, or by `memnav.eval run` (its agent), or reconstructed with a note
+        recipe = prov.get("recipe")
+        assert recipe in recipes or (recipe is None and (prov.get("agent")
+                                                          or prov.get("reconstructed"))), f
