@@ -13,11 +13,10 @@ import cv2
 import numpy as np
 
 from memnav.envs.imagenav import ImageNavConfig, ImageNavEnv
-from memnav.envs.oracle import follower_for
 from memnav.envs.preview import label
 from memnav.envs.render import CameraConfig
 from memnav.envs.scene_ids import procedural_scene_id
-from memnav.envs.topdown import draw_map
+from memnav.envs.topdown import draw_map, expert_episode
 
 
 def figure(seed: int, difficulty: str, episode_seed: int) -> np.ndarray:
@@ -25,13 +24,8 @@ def figure(seed: int, difficulty: str, episode_seed: int) -> np.ndarray:
     env = ImageNavEnv(ImageNavConfig(scenes=(procedural_scene_id(seed),), episodes_per_scene=1,
                                      difficulties=(difficulty,), camera=cam))
     try:
-        obs, info = env.reset(seed=episode_seed)
+        obs, trail, _ = expert_episode(env, episode_seed)
         start_pano, goal_pano = obs["rgb"], obs["goal"]
-        follower, trail, done = follower_for(env), [info["pose"]], False
-        while not done:
-            _, _, term, trunc, info = env.step(follower.act(env.pose))
-            trail.append(info["pose"])
-            done = term or trunc
         ep = env.episode
         top = draw_map(env.scene.grid, trail, ep.start, ep.goal, env.goal_field,
                        env.config.success_distance)

@@ -179,13 +179,19 @@ def test_augment_benchmark_writes_its_json(tmp_path):
         16 / min(r["seconds"]["panorama_augment"]))
 
 
-def test_train_benchmark_writes_its_json(tmp_path):
+def _tiny_ppo_config(tmp_path):
+    """A PPO config small enough for a benchmark run in seconds."""
     config = tmp_path / "tiny_ppo.yaml"
     config.write_text(
         "model:\n  class_path: memnav.lit.ppo.PPOModule\n  init_args:\n"
         "    model: {backbone: small, size: 32, hidden: 32, augment: false}\n"
         "    ppo: {num_envs: 2, rollout_steps: 8, ppo_epochs: 1, num_minibatches: 1}\n"
         "    task: {train_scenes: 2, episodes_per_scene: 2, difficulties: [easy], max_steps: 6}\n")
+    return config
+
+
+def test_train_benchmark_writes_its_json(tmp_path):
+    config = _tiny_ppo_config(tmp_path)
     r, _ = _bench("train", tmp_path / "train.json", "--config", str(config), "--updates", "2",
                   "--seconds", "1", "--env-groups", "1")
     assert r["env_groups"] == 1 and r["torch_threads"] is None and r["render_threads"] == 1
@@ -200,12 +206,7 @@ def test_train_benchmark_writes_its_json(tmp_path):
 def test_train_benchmark_with_a_policy_lag(tmp_path):
     """--policy-lag 1: the next rollout is collected during the update, so the step waits
     for little of it and the shares overlap (their sum is not 1)."""
-    config = tmp_path / "tiny_ppo.yaml"
-    config.write_text(
-        "model:\n  class_path: memnav.lit.ppo.PPOModule\n  init_args:\n"
-        "    model: {backbone: small, size: 32, hidden: 32, augment: false}\n"
-        "    ppo: {num_envs: 2, rollout_steps: 8, ppo_epochs: 1, num_minibatches: 1}\n"
-        "    task: {train_scenes: 2, episodes_per_scene: 2, difficulties: [easy], max_steps: 6}\n")
+    config = _tiny_ppo_config(tmp_path)
     r, _ = _bench("train", tmp_path / "train.json", "--config", str(config), "--updates", "2",
                   "--seconds", "0.5", "--policy-lag", "1")
     assert r["policy_lag"] == 1 and r["updates_timed"] == 2 and r["env_steps_per_s"] > 0

@@ -240,7 +240,7 @@ def measure_expert(seconds: float, size: int = 64, scenes: int = 24, num_envs: i
             every = list(range(num_envs))
             while time.perf_counter() - t0 < seconds:
                 # each worker served as it answers, as memnav.lit.dagger collects round 0
-                for k in first_ready(groups, every, 60.0) or every[:1]:
+                for k in first_ready(groups, every, 60.0):
                     infos[k] = groups[k].step_wait()[-1]
                     groups[k].step_async(infos[k]["expert_action"])
                     n += 1

@@ -92,6 +92,18 @@ def draw_map(grid: NavGrid, trajectory=None, start=None, goal=None,
     return m.image
 
 
+def expert_episode(env: ImageNavEnv, seed: int) -> tuple[dict, list, dict]:
+    """Resets ``env`` with ``seed`` and lets the shortest-path follower run the episode:
+    (the first observation, the poses visited, the last info)."""
+    obs, info = env.reset(seed=seed)
+    follower, trail, done = follower_for(env), [info["pose"]], False
+    while not done:
+        _, _, term, trunc, info = env.step(follower.act(env.pose))
+        trail.append(info["pose"])
+        done = term or trunc
+    return obs, trail, info
+
+
 @one_line_errors
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
@@ -104,12 +116,7 @@ def main(argv: list[str] | None = None) -> None:
     scene = args.scene or procedural_scene_id(args.seed)
     env = ImageNavEnv(ImageNavConfig(scenes=(scene,), episodes_per_scene=1,
                                      difficulties=(args.difficulty,), render_observations=False))
-    _, info = env.reset(seed=args.episode_seed)
-    follower, trail, done = follower_for(env), [info["pose"]], False
-    while not done:
-        _, _, term, trunc, info = env.step(follower.act(env.pose))
-        trail.append(info["pose"])
-        done = term or trunc
+    _, trail, info = expert_episode(env, args.episode_seed)
     ep = env.episode
     img = draw_map(env.scene.grid, trail, ep.start, ep.goal, env.goal_field,
                    env.config.success_distance)

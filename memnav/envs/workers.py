@@ -41,14 +41,15 @@ def first_ready(groups: list["SupervisedVectorEnv"], pending: list[int],
     """The ``pending`` groups (indices into ``groups``, each with a step in flight) whose
     every worker has answered, waiting up to ``timeout`` s for the first: groups of workers
     stepped on their own are served as they finish, not in turn. A worker that died counts
-    as answered (its pipe reads EOF), so ``step_wait`` reports it. Empty: none answered
-    in time (``step_wait`` of one of them then names the hung worker)."""
+    as answered (its pipe reads EOF), so ``step_wait`` reports it. None answered in time:
+    the first pending group, whose ``step_wait`` then names the hung worker."""
     dropped = [g for g in pending if None in groups[g].env.parent_pipes]
     if dropped:  # gymnasium drops the pipe of a worker that raised: step_wait says why
         return dropped
     multiprocessing.connection.wait([p for g in pending for p in groups[g].env.parent_pipes],
                                     timeout=timeout)
-    return [g for g in pending if all(p.poll() for p in groups[g].env.parent_pipes)]
+    ready = [g for g in pending if all(p.poll() for p in groups[g].env.parent_pipes)]
+    return ready or pending[:1]
 
 
 class SupervisedVectorEnv(gym.vector.VectorWrapper):

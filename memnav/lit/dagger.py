@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import torch
@@ -137,14 +138,53 @@ def collect_round(dataset: ExpertDataset, config: ImageNavConfig, episodes: int,
     streams = [_Stream(seed, round_, w, done_before.get(w, 0)) for w in range(num_workers)]
     # the envs read their skip by their global worker index (rank * num_workers + w)
     skip = {rank * num_workers + w: s.seq for w, s in enumerate(streams)}
-    run = _lockstep if use_agent or lockstep else _independent
-    run(dataset, cfg, streams, list(todo), seed + ROUND_SEED * round_, skip, options,
-        stats, t0, log, agent if use_agent else None, beta, greedy, round_, learner)
+    r = _Round(dataset, round_, learner, stats, t0, log)
+    remaining, seed = list(todo), seed + ROUND_SEED * round_
+    if use_agent or lockstep:
+        _lockstep(r, cfg, streams, remaining, seed, skip, options,
+                  agent if use_agent else None, beta, greedy)
+    else:
+        _independent(r, cfg, streams, remaining, seed, skip, options)
     return _summary(stats, t0, resumed=sum(quota) - sum(todo))
 
 
-def _lockstep(dataset, cfg, streams, remaining, seed, skip, options, stats, t0, log,
-              agent, beta, greedy, round_, learner) -> None:
+@dataclass
+class _Round:
+    """Where a round's finished episodes go and what it counts."""
+
+    dataset: ExpertDataset
+    round: int
+    learner: str
+    stats: dict
+    t0: float
+    log: Any
+
+    def commit(self, s: _Stream, final: dict, k: int) -> None:
+        """Commits stream ``s``'s finished episode (``final``: the vector env's final infos,
+        the episode's at index ``k``)."""
+        rec = self.dataset.append(
+            np.stack(s.frames), np.asarray(s.labels), np.asarray(s.taken),
+            np.asarray(s.poses, np.float64), s.goal,
+            scene_id=str(final["scene_id"][k]), episode_id=str(final["episode_id"][k]),
+            difficulty=str(final["difficulty"][k]), goal=final["goal_pose"][k],
+            round=self.round, learner=self.learner, stream=s.worker, seq=s.seq,
+            success=bool(final["success"][k]), expert_share=s.expert_steps / len(s.frames))
+        st = self.stats
+        st["episodes"] += 1
+        st["frames"] += rec.length
+        st["successes"] += int(rec.success)
+        st["expert_steps"] += s.expert_steps
+
+    def progress(self, left: int, just: int) -> None:
+        """Every hundredth committed episode: a line with the round's frame rate."""
+        st = self.stats
+        if self.log and st["episodes"] and st["episodes"] % 100 < just:
+            self.log(f"round {self.round}: {st['episodes']}/{st['episodes'] + left} episodes, "
+                     f"{st['frames'] / (time.perf_counter() - self.t0):.0f} frames/s")
+
+
+def _lockstep(r: _Round, cfg, streams, remaining, seed, skip, options, agent, beta,
+              greedy) -> None:
     """All workers step together: the learner acts for all of them in one batched call."""
     n = len(streams)
     envs = make_vector_env(n, cfg, **options)
@@ -180,7 +220,7 @@ def _lockstep(dataset, cfg, streams, remaining, seed, skip, options, stats, t0, 
             done = np.logical_or(term, trunc)
             for w in np.flatnonzero(done):
                 if remaining[w] > 0:
-                    _commit(dataset, streams[w], info["final_info"], w, round_, learner, stats)
+                    r.commit(streams[w], info["final_info"], w)
                     remaining[w] -= 1
                 streams[w].start_episode(streams[w].seq + 1)
                 streams[w].goal = obs["goal"][w].copy()
@@ -188,13 +228,12 @@ def _lockstep(dataset, cfg, streams, remaining, seed, skip, options, stats, t0, 
                 agent.observe(acting, torch.as_tensor(obs["rgb"]), torch.as_tensor(done),
                               list(info["scene_id"]))
             if done.any():
-                _progress(log, round_, stats, sum(remaining), t0, int(done.sum()))
+                r.progress(sum(remaining), int(done.sum()))
     finally:
         envs.close()
 
 
-def _independent(dataset, cfg, streams, remaining, seed, skip, options, stats, t0, log,
-                 agent, beta, greedy, round_, learner) -> None:
+def _independent(r: _Round, cfg, streams, remaining, seed, skip, options) -> None:
     """The expert alone acts (its action is computed in the worker): each worker is a
     group of its own, served as soon as it answers, so a worker marching fields or loading
     a house for its next episode holds up no other, and one that has its quota stops. Each
@@ -210,6 +249,7 @@ def _independent(dataset, cfg, streams, remaining, seed, skip, options, stats, t
             obs[w], info[w] = g.reset(seed=seed + w, options={"skip": skip})
             streams[w].goal = obs[w]["goal"][0].copy()
         active = [w for w in range(n) if remaining[w] > 0]
+        results: dict[int, list] = {}  # a step's (reward, term, trunc, info), until read
 
         def send(w: int) -> None:
             s, i = streams[w], info[w]
@@ -221,24 +261,22 @@ def _independent(dataset, cfg, streams, remaining, seed, skip, options, stats, t
                 obs[w], *out = groups[w].step(np.array([label]))
                 results[w] = out
 
-        results: dict[int, list] = {}
         for w in active:
             send(w)
         while active:
             interrupt.check()
-            ready = (first_ready(groups, active, options["step_timeout"]) or active[:1]
-                     if supervised else list(active))
+            ready = (first_ready(groups, active, options["step_timeout"]) if supervised
+                     else list(active))
             for w in ready:
                 if supervised:
                     obs[w], *results[w] = groups[w].step_wait()
                 _, term, trunc, info[w] = results.pop(w)
                 if term[0] or trunc[0]:
-                    _commit(dataset, streams[w], info[w]["final_info"], 0, round_, learner,
-                            stats)
+                    r.commit(streams[w], info[w]["final_info"], 0)
                     remaining[w] -= 1
                     streams[w].start_episode(streams[w].seq + 1)
                     streams[w].goal = obs[w]["goal"][0].copy()
-                    _progress(log, round_, stats, sum(remaining), t0, 1)
+                    r.progress(sum(remaining), 1)
                     if not remaining[w]:
                         active.remove(w)
                         continue
@@ -246,30 +284,6 @@ def _independent(dataset, cfg, streams, remaining, seed, skip, options, stats, t
     finally:
         for g in groups:
             g.close()
-
-
-def _commit(dataset: ExpertDataset, s: "_Stream", final: dict, k: int, round_: int,
-            learner: str, stats: dict) -> None:
-    """Commits stream ``s``'s finished episode (``final``: the vector env's final infos, the
-    episode's at index ``k``)."""
-    rec = dataset.append(
-        np.stack(s.frames), np.asarray(s.labels), np.asarray(s.taken),
-        np.asarray(s.poses, np.float64), s.goal,
-        scene_id=str(final["scene_id"][k]), episode_id=str(final["episode_id"][k]),
-        difficulty=str(final["difficulty"][k]), goal=final["goal_pose"][k],
-        round=round_, learner=learner, stream=s.worker, seq=s.seq,
-        success=bool(final["success"][k]), expert_share=s.expert_steps / len(s.frames))
-    stats["episodes"] += 1
-    stats["frames"] += rec.length
-    stats["successes"] += int(rec.success)
-    stats["expert_steps"] += s.expert_steps
-
-
-def _progress(log, round_: int, stats: dict, left: int, t0: float, just: int) -> None:
-    """Every hundredth committed episode: a line with the round's frame rate."""
-    if log and stats["episodes"] and stats["episodes"] % 100 < just:
-        log(f"round {round_}: {stats['episodes']}/{stats['episodes'] + left} episodes, "
-            f"{stats['frames'] / (time.perf_counter() - t0):.0f} frames/s")
 
 
 def _summary(stats: dict, t0: float, resumed: int) -> dict[str, float]:
