@@ -64,8 +64,6 @@ class LaggedSampler:
         self._flight: Future | None = None
         self.sim_seconds = self.act_seconds = 0.0
         """Of the rollout last handed over: waiting for the envs, and the rest of collecting."""
-        self.wait_seconds = 0.0
-        """How long the last ``next()`` waited for its rollout."""
 
     def _sync(self) -> None:
         """The behaviour agent takes the learner's weights (and train/eval mode)."""
@@ -103,13 +101,11 @@ class LaggedSampler:
     def next(self) -> RolloutBuffer:
         """The rollout to learn from now. With ``lag`` 1 the following one is being collected
         when this returns: the caller must not read the buffer after its next call."""
-        t0 = time.perf_counter()
         if self._flight is None:  # the first rollout (or lag 0): nothing is in flight
             self._start()
         buf = self._join()
         if self.lag:
             self._start()
-        self.wait_seconds = time.perf_counter() - t0
         return buf
 
     def close(self, envs=()) -> None:

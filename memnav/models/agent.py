@@ -421,11 +421,9 @@ class MemoryAgent(nn.Module):
         score = self.goal_score(rgb, goal, s.goal_caches, emb)
         if feats is not None:  # un-augmented features of g, computed with the embedding
             return memory, score, rgb, goal, (feats, s.goal_caches.features(goal))
-        if self._uses_cached_features():
+        if self._uses_cached_features() or self._goal_features_cached():
+            # the observation's encoded now, the goal's from its cache
             return (memory, score, *self.policy_inputs(rgb, goal, s.goal_caches))
-        if self._goal_features_cached():  # the observation's encoded now, the goal's cached
-            return (memory, score, rgb, goal,
-                    (self.policy.encode_views(self._augmented(rgb)), s.goal_caches.features(goal)))
         return (memory, score, *self.policy_inputs(rgb, goal))
 
     def _goal_features_cached(self) -> bool:
