@@ -19,6 +19,7 @@ from pathlib import Path
 
 import yaml
 
+from memnav.atomic import write_bytes_atomic
 from memnav.eval.metrics import Estimate, aggregate
 
 GROUPS = ("easy", "medium", "hard", "extra", "overall")
@@ -221,11 +222,12 @@ def report(root: Path, check: bool = False) -> tuple[list[str], list[str]]:
     """Writes the built blocks into the docs (with ``check``: writes nothing, lists where
     they differ). Returns (problems, files written)."""
     blocks = build(root)
-    problems, written = [], []
+    problems, written, seen = [], [], set()
     for doc in DOCS.values():
         path = root / doc
         text = path.read_text()
         have = placed(text)
+        seen |= set(have)
         unknown = sorted(set(have) - set(blocks))
         if unknown:
             problems.append(f"{doc}: report blocks {unknown} that the registry does not build")
@@ -235,9 +237,9 @@ def report(root: Path, check: bool = False) -> tuple[list[str], list[str]]:
         elif have:
             new = place(text, blocks)
             if new != text:
-                path.write_text(new)
+                write_bytes_atomic(path, new.encode())
                 written.append(doc)
-    missing = sorted(set(blocks) - {n for d in DOCS.values() for n in placed((root / d).read_text())})
+    missing = sorted(set(blocks) - seen)
     if missing:
         problems.append(f"blocks {missing} appear in no doc ({', '.join(DOCS.values())})")
     return problems, written
