@@ -299,7 +299,7 @@ def test_video_has_one_frame_per_step_and_reads_back(tmp_path):
 def test_pictures_from_results(tmp_path, blind_env):
     import cv2
 
-    from memnav.eval.pictures import best_and_worst, memory_over_episodes
+    from memnav.eval.pictures import best_and_worst, memory_over_episodes, ranked
 
     results = run_episodes(OracleAgent(), blind_env, 4, seed=0)
     results[0]["memory_episodic"] = [results[0]["start"][:2]]
@@ -308,6 +308,13 @@ def test_pictures_from_results(tmp_path, blind_env):
     assert a is not None and b is not None and b.shape[1] > a.shape[1]  # 3 panels vs 2
     with pytest.raises(ValueError, match="no episodes of scene"):
         best_and_worst(results, tmp_path / "x.png", scene_id="house_999999")
+    # over every house (the main job's check): the best and the worst of all episodes, each
+    # drawn on its own house, the same two episodes as the check's panoramas
+    results[1]["spl"], results[2]["spl"] = 1.5, -1.0
+    best, worst = ranked(results)
+    assert best is results[1] and worst is results[2]
+    c = cv2.imread(str(best_and_worst(results, tmp_path / "e.png", every_scene=True)))
+    assert c is not None and c.shape == a.shape and (c != a).any()  # two panels, others drawn
 
 
 def test_bearing_agent_turns_toward_the_predicted_bearing_and_stops_near():

@@ -42,6 +42,23 @@ def test_every_command_a_row_shows_plans_its_recipe(tmp_path, capsys):
     assert len(seen) >= 5 and "stage1" in capsys.readouterr().out
 
 
+def test_every_evaluation_command_a_row_shows_parses(tmp_path):
+    """The untrained agents' rows show a ``memnav.eval run`` command: memnav.eval's own parser
+    takes it, its agent is one ``run`` knows and its protocol a config that loads."""
+    from memnav.eval.__main__ import parser
+    from memnav.eval.protocol import load_protocol
+    from memnav.eval.run import parse_agent
+
+    shown = {c for table in build(ROOT).values() for c in table.split("`")
+             if c.startswith("python -m memnav.eval run")}
+    assert len(shown) >= 2  # the oracle and the blind walker on test400
+    for cmd in shown:
+        args = parser().parse_args(shlex.split(cmd)[3:])
+        assert args.which == "run" and args.out and args.workers == 2
+        assert parse_agent(args.agent)[0] in ("oracle", "blind", "forward", "random")
+        assert load_protocol(args.protocol).split == "test"
+
+
 def _episode(k: int, difficulty: str, success: bool) -> dict:
     return {"episode_id": f"h:{k:06d}", "scene_id": "h", "difficulty": difficulty,
             "success": success, "spl": 0.5 if success else 0.0, "soft_spl": 0.5,
@@ -111,5 +128,6 @@ def test_a_recipe_stamped_protocol_is_read_by_its_name(tmp_path):
 def test_a_file_of_an_untrained_agent_shows_its_evaluation_command(tmp_path):
     root = _checkout(tmp_path, provenance={"agent": "oracle", "protocol": "tiny",
                                            "commit": "d" * 40, "recipe": None, "seed": None})
-    assert ("`python -m memnav.eval run --agent oracle --protocol tiny --workers 2` (at "
+    assert ("`python -m memnav.eval run --agent oracle --protocol tiny --workers 2 "
+            "--out runs/eval/oracle` (at "
             "ddddddd)") in build(root)["tiny"]

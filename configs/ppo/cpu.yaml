@@ -48,6 +48,9 @@ model:
       max_grad_norm: 0.5
       aux_coef: 0.0
       max_env_steps: null
+      policy_lag: 1  # the next rollout collected while this one is learnt: 10 % less wall time for
+                     # 30,720 fine-tuning env steps and val128 success 11.7 % against 6.2 % at
+                     # lag 0 (docs/log/2026-12-24-main-job.md); 0: the sequential sampler
     task:
       train_scenes: 4
       scenes: null

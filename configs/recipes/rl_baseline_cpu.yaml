@@ -47,7 +47,8 @@ stages:
                configs/il/finetune_bearing_cpu.yaml, configs/il/finetune_hard_cpu.yaml,
                configs/il/near_goal_input_cpu.yaml]
     overrides: {model.model.augment: "${augment}", trainer.max_steps: -1, trainer.max_time: "00:01:40:00",
-                model.ppo.max_env_steps: 53760}
+                model.ppo.max_env_steps: 53760,
+                model.ppo.policy_lag: 0}  # the committed rows were made with the sequential sampler
     inputs:
       model.init_checkpoint: imitation.last
       model.model.reachability_checkpoint: stage1.best

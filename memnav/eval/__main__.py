@@ -443,8 +443,8 @@ def report(args) -> None:
     print("\n".join(f"wrote {f}" for f in written) if written else "the docs are up to date")
 
 
-@one_line_errors
-def main(argv: list[str] | None = None) -> None:
+def parser() -> argparse.ArgumentParser:
+    """Every subcommand's options (the report's tests parse the commands it shows)."""
     p = argparse.ArgumentParser(prog="python -m memnav.eval", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="which", required=True)
@@ -567,7 +567,12 @@ def main(argv: list[str] | None = None) -> None:
     rp.add_argument("--check", action="store_true",
                     help="write nothing; fail where a doc differs from what the report builds")
     rp.add_argument("--root", type=Path, default=Path("."), help="the checkout")
-    args = p.parse_args(argv)
+    return p
+
+
+@one_line_errors
+def main(argv: list[str] | None = None) -> None:
+    args = parser().parse_args(argv)
     _check_outputs(args)
     if args.which == "report":  # nor here
         return report(args)

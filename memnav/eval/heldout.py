@@ -82,20 +82,20 @@ def _pictures(results: list[dict], starts: list, out: Path) -> dict:
     """The check's pictures (see ``heldout_check``); -> ``{"heldout_pictures": {...}}``."""
     import cv2
 
-    from memnav.eval.pictures import best_and_worst
+    from memnav.eval.pictures import best_and_worst, ranked
 
     out.mkdir(parents=True, exist_ok=True)
-    paths = {"trajectories": str(best_and_worst(results, out / "trajectories.png"))}
-    order = sorted(range(len(results)), key=lambda k: (results[k]["spl"],
-                                                       -results[k]["distance_to_goal"]))
+    # both pictures show the same two episodes, chosen over every house
+    paths = {"trajectories": str(best_and_worst(results, out / "trajectories.png",
+                                                every_scene=True))}
+    index = {id(r): k for k, r in enumerate(results)}
     rows = []
-    for label, k in (("best", order[-1]), ("worst", order[0])):
-        rgb, goal = starts[k]
+    for label, r in zip(("best", "worst"), ranked(results)):
+        rgb, goal = starts[index[id(r)]]
         strip = np.concatenate([np.concatenate(list(rgb), 1), np.full((rgb.shape[1], 8, 3), 255,
                                 np.uint8), np.concatenate(list(goal), 1)], 1)
         strip = cv2.resize(strip, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)
         bar = np.full((28, strip.shape[1], 3), 255, np.uint8)
-        r = results[k]
         cv2.putText(bar, f"{label}: {r['episode_id']} ({r['difficulty']}), SPL {r['spl']:.2f}; "
                     "start panorama | goal", (6, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1)
         rows += [bar, strip]

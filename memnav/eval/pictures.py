@@ -52,18 +52,30 @@ def busiest_scene(results: list[dict]) -> str:
     return Counter(r["scene_id"] for r in results).most_common(1)[0][0]
 
 
-def best_and_worst(results: list[dict], out: Path, scene_id: str | None = None) -> Path:
-    """Side-by-side maps of the best- and worst-SPL episodes of ``scene_id``."""
-    scene_id = scene_id or busiest_scene(results)
-    rows = [r for r in results if r["scene_id"] == scene_id]
-    if not rows:
-        raise ValueError(f"no episodes of scene {scene_id!r} in the results")
-    # worst: lowest SPL, then farthest from the goal at the end
-    order = sorted(rows, key=lambda r: (r["spl"], -r["distance_to_goal"]))
-    scene = Scene.load(scene_id)
-    panels = [_panel(scene, r, f"{label}: SPL {r['spl']:.2f}, {r['difficulty']}, "
-                               f"{r['episode_length']} steps")
-              for label, r in (("best", order[-1]), ("worst", order[0]))]
+def ranked(results: list[dict]) -> tuple[dict, dict]:
+    """(best, worst): the highest- and lowest-SPL episodes; among equal SPL the worst ended
+    farthest from its goal."""
+    order = sorted(results, key=lambda r: (r["spl"], -r["distance_to_goal"]))
+    return order[-1], order[0]
+
+
+def best_and_worst(results: list[dict], out: Path, scene_id: str | None = None,
+                   every_scene: bool = False) -> Path:
+    """Side-by-side maps of the best- and worst-SPL episodes of ``scene_id`` (default: the
+    busiest house), or of all episodes with ``every_scene`` (each on its own house)."""
+    if not every_scene:
+        scene_id = scene_id or busiest_scene(results)
+        results = [r for r in results if r["scene_id"] == scene_id]
+        if not results:
+            raise ValueError(f"no episodes of scene {scene_id!r} in the results")
+    scenes: dict[str, Scene] = {}
+    panels = []
+    for label, r in zip(("best", "worst"), ranked(results)):
+        if r["scene_id"] not in scenes:
+            scenes[r["scene_id"]] = Scene.load(r["scene_id"])
+        where = f"{r['episode_id']}, " if every_scene else ""
+        panels.append(_panel(scenes[r["scene_id"]], r, f"{label}: {where}SPL {r['spl']:.2f}, "
+                             f"{r['difficulty']}, {r['episode_length']} steps"))
     return _save(panels, out)
 
 

@@ -93,7 +93,7 @@ def command(prov: dict) -> str:
     agent = str(prov.get("agent") or "")
     if args is None and agent in UNTRAINED and prov.get("commit"):
         return (f"`python -m memnav.eval run --agent {agent} --protocol {protocol_name(prov)} "
-                f"--workers 2` (at {str(prov['commit'])[:7]})")
+                f"--workers 2 --out runs/eval/{agent}` (at {str(prov['commit'])[:7]})")
     if args is None:
         return f"commit {str(prov.get('commit'))[:7]} (no current recipe)"
     stage = prov.get("stage")

@@ -92,8 +92,9 @@ def render_houses(scene_ids: list[str], camera: CameraConfig, goals: int, bands:
     rng = np.random.default_rng(seed)
     rgb, goal, goal_index, distance, pose, goal_pose = [], [], [], [], [], []
     for sid in scene_ids:
+        # the bins fill in order per house: fewer goals than bins draw from the first ones
         cfg = ImageNavConfig(scenes=(sid,), episodes_per_scene=goals,
-                             difficulties=("easy", "medium", "hard"), camera=camera,
+                             difficulties=("easy", "medium", "hard")[:goals], camera=camera,
                              success_distance=bands.radius, shuffle_scenes=False,
                              scene_cache=1)
         env = ImageNavEnv(cfg)

@@ -62,7 +62,8 @@ class PPOConfig:
     """0: collect a rollout, then learn from it. 1: collect the next rollout (in a thread)
     while learning from this one, with the policy one update behind (Sample Factory's policy
     lag; the ratio is taken against the behaviour policy's stored log-probabilities;
-    ``memnav.lit.sampler``)."""
+    ``memnav.lit.sampler``). The CPU configs set 1 (measured faster and no worse,
+    docs/log/2026-12-24-main-job.md); the dataclass keeps 0, paper scale's DD-PPO setting."""
 
     def __post_init__(self):
         if self.policy_lag not in (0, 1):
