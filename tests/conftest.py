@@ -51,3 +51,39 @@ def near_goal_ckpt(tmp_path_factory) -> str:
     path = tmp_path_factory.mktemp("near_goal") / "near_goal.pt"
     save_near_goal_net(NearGoalNet("small", "batch", views=4), path)
     return str(path)
+
+
+_PRINT = """
+import contextlib, io, json, sys
+from memnav.lit.cli import main
+out = {}
+for key, args in json.loads(sys.argv[1]).items():
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        try:
+            main(["fit", *args, "--print_config"])
+        except SystemExit as e:
+            assert not e.code, (key, e.code)
+    out[key] = buf.getvalue()
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope="session")
+def print_configs():
+    """``print_configs({key: args})`` -> ``{key: printed config}``: ``memnav.lit fit ARGS
+    --print_config`` for every key in one fresh process (the CLI's own parse, one import of
+    torch and Lightning for all)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    def run(runs: dict[str, list[str]]) -> dict[str, str]:
+        proc = subprocess.run([sys.executable, "-c", _PRINT, json.dumps(runs)],
+                              capture_output=True, text=True, timeout=300,
+                              cwd=Path(__file__).parents[1])
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        return json.loads(proc.stdout.splitlines()[-1])
+
+    return run

@@ -340,29 +340,10 @@ def _flat(d, prefix=""):
     return out
 
 
-_PRINT = """
-import contextlib, io, json, sys
-from memnav.lit.cli import main
-out = {}
-for key, args in json.loads(sys.argv[1]).items():
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        try:
-            main(["fit", *args, "--print_config"])
-        except SystemExit as e:
-            assert not e.code, (key, e.code)
-    out[key] = buf.getvalue()
-print(json.dumps(out))
-"""
-
-
-def test_composed_variant_configs_differ_from_their_base_only_in_the_fragment():
+def test_composed_variant_configs_differ_from_their_base_only_in_the_fragment(print_configs):
     """Each ablation is its base plus one fragment: the printed configs parse, and differ from
     the base's exactly in the fragment's keys whose values change; the paper base with DDP
     keeps its scale."""
-    import json
-    import subprocess
-    import sys
     from pathlib import Path
 
     import yaml
@@ -374,10 +355,7 @@ def test_composed_variant_configs_differ_from_their_base_only_in_the_fragment():
         runs[base] = ["--config", f"configs/ppo/{base}.yaml", *extra]
         for name in VARIANTS:
             runs[f"{base}/{name}"] = variant(name, base) + extra
-    proc = subprocess.run([sys.executable, "-c", _PRINT, json.dumps(runs)], capture_output=True,
-                          text=True, timeout=300, cwd=root)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    printed = {k: _flat(yaml.safe_load(v)) for k, v in json.loads(proc.stdout.splitlines()[-1]).items()}
+    printed = {k: _flat(yaml.safe_load(v)) for k, v in print_configs(runs).items()}
     assert printed["paper"]["model.init_args.model.backbone"] == "resnet18"
     assert printed["paper"]["model.init_args.ppo.max_env_steps"] == 500_000_000
     assert printed["cpu"]["model.init_args.model.backbone"] == "small"

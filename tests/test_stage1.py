@@ -68,17 +68,21 @@ def _cli(*args, timeout=600):
     return proc.stdout
 
 
-@pytest.mark.parametrize("configs", [
-    [], ["configs/reachability.yaml"], ["configs/reachability_cpu.yaml"],
-    ["configs/reachability.yaml", "configs/trainer/ddp.yaml"],
-    ["configs/reachability.yaml", "configs/trainer/ddp_multinode.yaml"],
-    ["configs/reachability_cpu.yaml", "configs/trainer/cpu_ddp.yaml"]])
-def test_every_shipped_config_parses(configs):
-    args = ["fit"] + [a for c in configs for a in ("--config", c)] + ["--print_config"]
-    out = _cli(*args, timeout=120)
-    assert "model:" in out and "data:" in out
-    if "configs/trainer/ddp.yaml" in configs:
-        assert "strategy: ddp" in out and "backbone: resnet18" in out
+SHIPPED = [[], ["configs/reachability.yaml"], ["configs/reachability_cpu.yaml"],
+           ["configs/reachability.yaml", "configs/trainer/ddp.yaml"],
+           ["configs/reachability.yaml", "configs/trainer/ddp_multinode.yaml"],
+           ["configs/reachability_cpu.yaml", "configs/trainer/cpu_ddp.yaml"]]
+"""Stage 1's shipped config combinations (none: the embedded default)."""
+
+
+def test_every_shipped_config_parses(print_configs):
+    printed = print_configs({" ".join(c) or "default": [a for f in c for a in ("--config", f)]
+                             for c in SHIPPED})
+    assert len(printed) == len(SHIPPED)
+    for key, out in printed.items():
+        assert "model:" in out and "data:" in out, key
+        if "configs/trainer/ddp.yaml" in key:
+            assert "strategy: ddp" in out and "backbone: resnet18" in out, key
 
 
 def test_embedded_default_end_to_end_reduced(tmp_path):
@@ -142,6 +146,7 @@ def test_main_job_recipe_reduced(tmp_path):
             "model.task.train_scenes": 1, "model.task.max_steps": 20, "trainer.max_epochs": 1}},
         "imitation": {"overrides": {
             "model.imitation.episodes": 4, "model.imitation.dagger_episodes": 2,
+            "model.imitation.dagger_rounds": 1,
             "model.imitation.epochs_per_round": 1, "model.imitation.collect_workers": 2,
             "model.imitation.data_root": "${out}/expert", "model.model.size": 32,
             "model.model.hidden": 32, "model.task.train_scenes": 1, "model.task.max_steps": 20}},
