@@ -590,13 +590,12 @@ def _collection(init: dict, group: str) -> dict:
             **{k: g[k] for k in ("episodes", "data_root", "max_frames")}}
 
 
-def test_imitation_and_finetuning_configs_parse_and_agree():
+def test_imitation_and_finetuning_configs_parse_and_agree(print_configs):
     """configs/il (CPU and paper scale, each variant), configs/bearing and the main job's
     embedded goal-bearing, imitation and fine-tuning configs parse; a fine-tuning config's
     agent is its imitation config's; a goal-bearing config collects what its imitation
     config then reuses."""
     import yaml
-    from test_ppo import _PRINT  # prints each config of a batch in one process
 
     from memnav.lit.cli import DEFAULT_BEARING_CONFIG, DEFAULT_IL_CONFIG, DEFAULT_PPO_CONFIG
 
@@ -616,10 +615,7 @@ def test_imitation_and_finetuning_configs_parse_and_agree():
     runs["bearing_cpu"] = ["--config", "configs/bearing/cpu.yaml"]
     runs["bearing_main"] = ["--config", str(DEFAULT_BEARING_CONFIG)]
     runs["bearing_paper"] = ["--config", "configs/bearing/paper.yaml"]
-    proc = subprocess.run([sys.executable, "-c", _PRINT, json.dumps(runs)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    out = {k: yaml.safe_load(v) for k, v in json.loads(proc.stdout).items()}
+    out = {k: yaml.safe_load(v) for k, v in print_configs(runs).items()}  # one process
     agent = lambda key: out[key]["model"]["init_args"]["model"]  # noqa: E731
     for key in out:
         cls = out[key]["model"]["class_path"]
