@@ -311,8 +311,7 @@ def test_pictures_from_results(tmp_path, blind_env):
     # over every house (the main job's check): the best and the worst of all episodes, each
     # drawn on its own house, the same two episodes as the check's panoramas
     results[1]["spl"], results[2]["spl"] = 1.5, -1.0
-    best, worst = ranked(results)
-    assert best is results[1] and worst is results[2]
+    assert ranked(results) == (1, 2)  # (best, worst)
     c = cv2.imread(str(best_and_worst(results, tmp_path / "e.png", every_scene=True)))
     assert c is not None and c.shape == a.shape and (c != a).any()  # two panels, others drawn
 

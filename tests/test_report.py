@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from memnav.eval.episodes_file import write_episodes
-from memnav.eval.report import REGISTRY, build, command_args, load_row, placed, report
+from memnav.eval.report import (REGISTRY, UNTRAINED, build, command_args, load_row, placed,
+                                report)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,7 +43,7 @@ def test_every_command_a_row_shows_plans_its_recipe(tmp_path, capsys):
     assert len(seen) >= 5 and "stage1" in capsys.readouterr().out
 
 
-def test_every_evaluation_command_a_row_shows_parses(tmp_path):
+def test_every_evaluation_command_a_row_shows_parses():
     """The untrained agents' rows show a ``memnav.eval run`` command: memnav.eval's own parser
     takes it, its agent is one ``run`` knows and its protocol a config that loads."""
     from memnav.eval.__main__ import parser
@@ -55,7 +56,7 @@ def test_every_evaluation_command_a_row_shows_parses(tmp_path):
     for cmd in shown:
         args = parser().parse_args(shlex.split(cmd)[3:])
         assert args.which == "run" and args.out and args.workers == 2
-        assert parse_agent(args.agent)[0] in ("oracle", "blind", "forward", "random")
+        assert parse_agent(args.agent)[0] in UNTRAINED
         assert load_protocol(args.protocol).split == "test"
 
 

@@ -88,10 +88,9 @@ def _pictures(results: list[dict], starts: list, out: Path) -> dict:
     # both pictures show the same two episodes, chosen over every house
     paths = {"trajectories": str(best_and_worst(results, out / "trajectories.png",
                                                 every_scene=True))}
-    index = {id(r): k for k, r in enumerate(results)}
     rows = []
-    for label, r in zip(("best", "worst"), ranked(results)):
-        rgb, goal = starts[index[id(r)]]
+    for label, k in zip(("best", "worst"), ranked(results)):
+        r, (rgb, goal) = results[k], starts[k]
         strip = np.concatenate([np.concatenate(list(rgb), 1), np.full((rgb.shape[1], 8, 3), 255,
                                 np.uint8), np.concatenate(list(goal), 1)], 1)
         strip = cv2.resize(strip, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)

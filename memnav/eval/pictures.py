@@ -52,10 +52,11 @@ def busiest_scene(results: list[dict]) -> str:
     return Counter(r["scene_id"] for r in results).most_common(1)[0][0]
 
 
-def ranked(results: list[dict]) -> tuple[dict, dict]:
-    """(best, worst): the highest- and lowest-SPL episodes; among equal SPL the worst ended
-    farthest from its goal."""
-    order = sorted(results, key=lambda r: (r["spl"], -r["distance_to_goal"]))
+def ranked(results: list[dict]) -> tuple[int, int]:
+    """(best, worst): the indices of the highest- and lowest-SPL episodes; among equal SPL
+    the worst ended farthest from its goal."""
+    order = sorted(range(len(results)), key=lambda k: (results[k]["spl"],
+                                                       -results[k]["distance_to_goal"]))
     return order[-1], order[0]
 
 
@@ -70,7 +71,8 @@ def best_and_worst(results: list[dict], out: Path, scene_id: str | None = None,
             raise ValueError(f"no episodes of scene {scene_id!r} in the results")
     scenes: dict[str, Scene] = {}
     panels = []
-    for label, r in zip(("best", "worst"), ranked(results)):
+    for label, k in zip(("best", "worst"), ranked(results)):
+        r = results[k]
         if r["scene_id"] not in scenes:
             scenes[r["scene_id"]] = Scene.load(r["scene_id"])
         where = f"{r['episode_id']}, " if every_scene else ""

@@ -25,9 +25,9 @@ from memnav.eval.metrics import Estimate, aggregate
 GROUPS = ("easy", "medium", "hard", "extra", "overall")
 REGISTRY = "docs/episodes/registry.yaml"
 DOCS = {"results": "docs/results.md", "readme": "README.md"}
+"""Each block's document: ``results`` holds the full tables, ``readme`` the short one."""
 UNTRAINED = ("oracle", "forward", "random", "blind")
 """Agents a file's own ``memnav.eval run`` command reproduces without a trained network."""
-"""Each block's document: ``results`` holds the full tables, ``readme`` the short one."""
 
 
 @dataclass(frozen=True)
