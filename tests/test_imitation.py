@@ -722,3 +722,43 @@ def test_sliding_off_is_another_collection_and_sliding_on_keeps_the_old_key():
     assert on["motion"] == {"forward_step": 0.25, "turn_angle": 10.0}
     assert off["motion"] == {**on["motion"], "allow_sliding": False}
     assert settings_key(on) != settings_key(off)
+
+
+@pytest.mark.parametrize("threads", [0, 1, None])
+def test_collections_start_their_workers_at_the_configured_render_threads(
+        tmp_path, monkeypatch, threads):
+    """The imitation and perception stages' expert collections start their env workers
+    with ``LP_NUM_THREADS`` = ``workers.render_threads`` as PPO does (None: the caller's
+    environment, untouched)."""
+    import os
+
+    from memnav.lit import bearing, imitation
+    from memnav.lit.imitation import ImitationModule
+    from memnav.lit.perception import PerceptionModule
+
+    seen = []
+
+    def fake_collect(*args, **kwargs):
+        seen.append(os.environ.get("LP_NUM_THREADS"))
+        return {"episodes": 0, "frames": 0, "seconds": 0.0, "frames_per_s": 0.0,
+                "success": float("nan"), "resumed": 0}
+
+    monkeypatch.setenv("LP_NUM_THREADS", "7")
+    monkeypatch.setattr(imitation, "collect_round", fake_collect)
+    monkeypatch.setattr(bearing, "collect_round", fake_collect)
+    workers = dict(vector_context="sync", render_threads=threads)
+    data = dict(episodes=2, collect_workers=1)
+    il = ImitationModule(model=dict(backbone="small", size=16, hidden=32, head_hidden=32,
+                                    augment=False),
+                         imitation={**data, "data_root": str(tmp_path / "il"),
+                                    "dagger_rounds": 0},
+                         task=corridor_task(max_steps=20), workers=workers)
+    il.collect(0)
+    monkeypatch.setenv("LP_NUM_THREADS", "7")
+    perception = PerceptionModule(perception=dict(backbone="small", size=16,
+                                                  data_root=str(tmp_path / "perception"),
+                                                  **data),
+                                  task=corridor_task(max_steps=20), workers=workers)
+    perception._collect(perception.task.env_config(perception.camera()), 2, 1000)
+    want = "7" if threads is None else str(threads)
+    assert seen == [want, want]

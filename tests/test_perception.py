@@ -95,11 +95,25 @@ def test_the_perception_stage_learns_both_heads_and_serves_both_inputs(tmp_path)
     assert extras["bearing_net"]["perception"] == extras["near_goal_net"]["perception"]
 
     il = ImitationModule(model=dict(backbone="small", size=16, hidden=32, head_hidden=32,
-                                    augment=False),
+                                    augment=False, bearing_checkpoint=str(ckpt),
+                                    near_goal_checkpoint=str(ckpt)),
                          imitation={**collect, "dagger_rounds": 0},
                          task=corridor_task(max_steps=60), workers=dict(vector_context="sync"))
     assert il.dataset.path == module.train_data[0].path
     assert il.collect(0)["resumed"] == 6
+    # the clone's cached inputs are what acting reads, from one pass of the network
+    rec = il.episodes()[0]
+    frames = torch.from_numpy(np.asarray(il.dataset.frames[rec.start:rec.stop]))
+    goal = torch.from_numpy(np.asarray(il.dataset.goal(rec)))[None]
+    il.agent.eval()
+    want = il.agent.goal_score(frames, goal.expand(len(frames), *goal.shape[1:]))
+    encoded.clear()
+    real = il.agent.bearing.net.encode
+    il.agent.bearing.net.encode = lambda p: encoded.append(len(p)) or real(p)
+    got = il._encoded(rec)
+    assert encoded == [1, rec.length]  # the goal and the frames once, for both inputs
+    torch.testing.assert_close(got["bearing"], want[:, :3])
+    torch.testing.assert_close(got["near"], want[:, 3])
 
 
 def test_poses_around_goals_join_the_batches_and_train_the_near_head(tmp_path):

@@ -143,6 +143,7 @@ class BearingModule(L.LightningModule):
                                        self._world())
         pano = (c.views, c.size, c.size, 3)
         ds = ExpertDataset.open(c.data_root, settings, pano, max_frames)
+        self.workers.apply_render_threads()
         stats = collect_round(ds, cfg, episodes, 0, 1.0, num_workers=c.collect_workers,
                               seed=c.seed, rank=self.global_rank, world_size=self._world(),
                               **self.workers.vector_options())

@@ -259,6 +259,7 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         beta = beta_schedule(round_, self.il.beta)
         n = self.il.episodes if round_ == 0 else self.il.dagger_episodes
         training = self.agent.training
+        self.workers.apply_render_threads()
         stats = collect_round(self.dataset, self.env_config(), n, round_, beta,
                               agent=None if round_ == 0 else self.agent, learner=learner,
                               num_workers=self.il.collect_workers,
@@ -335,10 +336,15 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             else:
                 out["emb"] = agent.reach.embed(frames).cpu()
                 out["goal_emb"] = agent.reach.embed(goal)[0].cpu()
-        if agent.bearing is not None:
-            out["bearing"] = agent.bearing.predict(frames, agent.bearing.encode(goal)).cpu()
-        if agent.near is not None:
-            out["near"] = torch.sigmoid(agent.near.predict(frames, agent.near.encode(goal))).cpu()
+        if agent._one_perception_net():  # both inputs from one network: one pass, as acting
+            both = agent.bearing.net.predict(frames, agent.bearing.encode(goal))
+            out["bearing"], out["near"] = both[:, :3].cpu(), torch.sigmoid(both[:, 3]).cpu()
+        else:
+            if agent.bearing is not None:
+                out["bearing"] = agent.bearing.predict(frames, agent.bearing.encode(goal)).cpu()
+            if agent.near is not None:
+                out["near"] = torch.sigmoid(agent.near.predict(frames,
+                                                               agent.near.encode(goal))).cpu()
         agent.train(training)
         store[rec.n] = out
         return out

@@ -8,6 +8,7 @@ arguments; in YAML each is a mapping under ``model.init_args`` (``ppo:``, ``task
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -155,6 +156,14 @@ class WorkerConfig:
     it rasterises on the worker's own thread; None: Mesa's default, one per core). Set in
     the trainer's environment, so its own renderers (evaluation pictures) use it too; no
     effect on GPU rendering."""
+
+    def apply_render_threads(self) -> None:
+        """Sets ``LP_NUM_THREADS`` (``render_threads``) for the workers started after this
+        and this process's renderers made after it. The pixels do not depend on it; on two
+        cores expert collection ran 1.2x faster with 2 workers at 0 or 1 thread each than
+        with 4 workers at Mesa's default (docs/log/2026-12-24-main-job-3000.md)."""
+        if self.render_threads is not None:
+            os.environ["LP_NUM_THREADS"] = str(self.render_threads)
 
     def vector_options(self) -> dict[str, Any]:
         """``context``, ``asynchronous`` and ``step_timeout`` as ``make_vector_env`` (and

@@ -23,7 +23,6 @@ imitation policy.
 from __future__ import annotations
 
 import math
-import os
 import random
 import sys
 import time
@@ -172,8 +171,7 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
             vector["context"] = "spawn"  # forking after this process rendered hangs workers
         if w.torch_threads is not None:
             torch.set_num_threads(w.torch_threads)
-        if w.render_threads is not None:  # read by Mesa when a worker makes its context
-            os.environ["LP_NUM_THREADS"] = str(w.render_threads)
+        w.apply_render_threads()  # read by Mesa when a worker makes its context
         groups = math.gcd(n, w.env_groups)
         config = self.env_config()
         if rank == 0 and n * world > len(config.scenes):
