@@ -147,8 +147,13 @@ def test_paired_counts_only_the_discordant_episodes():
     a = _outcomes("easy", "11100") + _outcomes("hard", "10")
     b = _outcomes("easy", "10011") + _outcomes("hard", "01")
     counts = paired_counts(pair_episodes(a, b[::-1]))  # pairing is by id, not by position
-    # hard + extra is left out: with extra absent it would repeat hard
-    assert list(counts) == ["easy", "hard", "easy + medium + hard", "overall"]
+    # hard + extra is left out: with extra absent it would repeat hard; easy + medium + hard
+    # too: with medium absent it would repeat overall
+    assert list(counts) == ["easy", "hard", "overall"]
+    three = _outcomes("easy", "10") + _outcomes("medium", "1") + _outcomes("hard", "0") \
+        + _outcomes("extra", "1")
+    assert list(paired_counts(pair_episodes(three, three))) == [
+        "easy", "medium", "hard", "extra", "hard + extra", "easy + medium + hard", "overall"]
     easy = counts["easy"]
     assert (easy["episodes"], easy["A success"], easy["B success"]) == (5, 3, 3)
     assert (easy["A only"], easy["B only"]) == (2, 2) and easy["p"] == 1.0

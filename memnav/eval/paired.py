@@ -56,11 +56,14 @@ def paired_counts(pairs: list[tuple[dict, dict]]) -> dict[str, dict[str, float]]
     """Per group of ``GROUPS`` present: the episode count, each method's successes, the
     episodes only A / only B succeeded on, and ``mcnemar_p`` of those two."""
     out = {}
+    every = {ra["difficulty"] for ra, _ in pairs}
     for group, bins in GROUPS.items():
         rows = [(ra, rb) for ra, rb in pairs if ra["difficulty"] in bins]
         present = {ra["difficulty"] for ra, _ in rows}
         if not rows or (len(bins) > 1 and len(present) < 2):
             continue  # a union of bins with only one of them present would repeat that bin
+        if group != "overall" and len(bins) > 1 and present == every:
+            continue  # it would repeat "overall" under the name of bins that are absent
         a_only = sum(bool(ra["success"]) and not rb["success"] for ra, rb in rows)
         b_only = sum(bool(rb["success"]) and not ra["success"] for ra, rb in rows)
         out[group] = {"episodes": len(rows),
