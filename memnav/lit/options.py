@@ -159,9 +159,10 @@ class WorkerConfig:
 
     def apply_render_threads(self) -> None:
         """Sets ``LP_NUM_THREADS`` (``render_threads``) for the workers started after this
-        and this process's renderers made after it. The pixels do not depend on it; on two
-        cores expert collection ran 1.2x faster with 2 workers at 0 or 1 thread each than
-        with 4 workers at Mesa's default (docs/log/2026-12-24-main-job-3000.md)."""
+        and this process's renderers made after it (PPO's envs, expert and DAgger
+        collections). The pixels do not depend on it. On two cores a collection alone ran
+        1.2x faster with 2 workers at 0 or 1 thread each than with 4 at Mesa's default;
+        inside the main job it was no faster (docs/log/2026-12-24-main-job-3000.md)."""
         if self.render_threads is not None:
             os.environ["LP_NUM_THREADS"] = str(self.render_threads)
 
