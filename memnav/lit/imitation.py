@@ -336,15 +336,11 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             else:
                 out["emb"] = agent.reach.embed(frames).cpu()
                 out["goal_emb"] = agent.reach.embed(goal)[0].cpu()
-        if agent._one_perception_net():  # both inputs from one network: one pass, as acting
-            both = agent.bearing.net.predict(frames, agent.bearing.encode(goal))
-            out["bearing"], out["near"] = both[:, :3].cpu(), torch.sigmoid(both[:, 3]).cpu()
-        else:
-            if agent.bearing is not None:
-                out["bearing"] = agent.bearing.predict(frames, agent.bearing.encode(goal)).cpu()
-            if agent.near is not None:
-                out["near"] = torch.sigmoid(agent.near.predict(frames,
-                                                               agent.near.encode(goal))).cpu()
+        bearing, near = agent.bearing_and_near(frames, goal)  # as acting reads them
+        if bearing is not None:
+            out["bearing"] = bearing.cpu()
+        if near is not None:
+            out["near"] = near.cpu()
         agent.train(training)
         store[rec.n] = out
         return out

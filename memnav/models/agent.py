@@ -381,23 +381,34 @@ class MemoryAgent(nn.Module):
         stage-1 network with ``goal_reachability``, the bearing network's ``(N, 3)`` with
         ``bearing_checkpoint``, the near-goal probability ``(N,)`` with
         ``near_goal_checkpoint``, those given joined (``join_goal_signals``); else None."""
-        score = bearing = near = None
+        score = None
         with torch.no_grad():
             if self.config.goal_reachability:
                 e_goal = self.reach.embed(goal) if caches is None else caches.embedding(goal)
                 e_obs = self.reach.embed(rgb) if embedding is None else embedding
                 score = torch.sigmoid(self.reach.logits(e_obs, e_goal))
-            if self._one_perception_net():  # both inputs from one network: one pass
-                g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
-                out = self.bearing.net.predict(rgb, g)
-                return join_goal_signals(score, out[:, :3], torch.sigmoid(out[:, 3]))
-            if self.bearing is not None:
-                g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
-                bearing = self.bearing.predict(rgb, g)
-            if self.near is not None:
-                g = self.near.encode(goal) if caches is None else caches.near(goal)
-                near = torch.sigmoid(self.near.predict(rgb, g))
+            bearing, near = self.bearing_and_near(rgb, goal, caches)
         return join_goal_signals(score, bearing, near)
+
+    @torch.no_grad()
+    def bearing_and_near(self, rgb: torch.Tensor, goal: torch.Tensor,
+                         caches: GoalCaches | None = None
+                         ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """The bearing network's ``(N, 3)`` and the near-goal probability ``(N,)`` (None where
+        the agent reads no such network) for uint8 panoramas; one pass where both are heads
+        of one goal-perception network. ``caches``: the goal's encodings."""
+        bearing = near = None
+        if self._one_perception_net():
+            g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
+            out = self.bearing.net.predict(rgb, g)
+            return out[:, :3], torch.sigmoid(out[:, 3])
+        if self.bearing is not None:
+            g = self.bearing.encode(goal) if caches is None else caches.bearing(goal)
+            bearing = self.bearing.predict(rgb, g)
+        if self.near is not None:
+            g = self.near.encode(goal) if caches is None else caches.near(goal)
+            near = torch.sigmoid(self.near.predict(rgb, g))
+        return bearing, near
 
     def _one_perception_net(self) -> bool:
         """The bearing and near-goal inputs are two heads of one goal-perception network
