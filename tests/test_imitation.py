@@ -159,6 +159,33 @@ def test_collected_labels_are_the_oracles_at_the_stored_states(tmp_path):
     s1 = collect_round(ds, cfg, 4, round_=1, beta=0.5, agent=agent, learner="x",
                        num_workers=2, asynchronous=False, log=None)
     assert s1["episodes"] == 4 and 0.2 < s1["expert_share"] < 0.8
+    assert _oracle_labels_everywhere(ds, cfg) == ds.num_frames > 50
+    assert ds.committed(1, "x") == {0: 2, 1: 2} and ds.committed(1, "other") == {}
+
+
+def test_hard_and_extra_episodes_are_labelled_by_the_oracle_at_every_stored_state(tmp_path):
+    """Long episodes (hard and extra, a step limit they fit in) in PNG storage, the expert's
+    and a DAgger round's: the same checks as above, frame by frame."""
+    from memnav.models.agent import AgentConfig, MemoryAgent
+
+    cfg = ImageNavConfig(scenes=("house_3",), episodes_per_scene=4,
+                         difficulties=("hard", "extra"), max_steps=250,
+                         camera=CameraConfig(views=4, height=16, width=16))
+    ds = ExpertDataset(tmp_path / "d", PANO, max_frames=20000, codec="png")
+    s0 = collect_round(ds, cfg, 4, num_workers=2, asynchronous=False, seed=3, log=None)
+    assert s0["episodes"] == 4 and s0["success"] == 1.0
+    agent = MemoryAgent(AgentConfig(backbone="small", size=16, hidden=32, head_hidden=32,
+                                    augment=False))
+    collect_round(ds, cfg, 2, round_=1, beta=0.5, agent=agent, learner="x", num_workers=2,
+                  asynchronous=False, seed=3, log=None)
+    assert {r.difficulty for r in ds.episodes()} == {"hard", "extra"}
+    assert min(r.length for r in ds.episodes() if r.round == 0) > 20  # 5 m or more
+    assert _oracle_labels_everywhere(ds, cfg) == ds.num_frames
+
+
+def _oracle_labels_everywhere(ds: ExpertDataset, cfg: ImageNavConfig) -> int:
+    """Checks every stored frame (its label is the oracle's action at the stored pose, its
+    pixels re-render from that pose, and round 0 took the labels); returns how many."""
     env = ImageNavEnv(cfg)
     checked = 0
     for rec in ds.episodes():
@@ -177,8 +204,7 @@ def test_collected_labels_are_the_oracles_at_the_stored_states(tmp_path):
             np.testing.assert_array_equal(ds.labels[rec.start:rec.stop],
                                           ds.taken[rec.start:rec.stop])
     env.close()
-    assert checked == ds.num_frames > 50
-    assert ds.committed(1, "x") == {0: 2, 1: 2} and ds.committed(1, "other") == {}
+    return checked
 
 
 def _by_stream(ds):

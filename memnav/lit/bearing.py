@@ -26,7 +26,7 @@ from memnav.envs.render import CameraConfig
 from memnav.eval.harness import eval_config
 from memnav.lit.bearing_data import BearingScore, batch, frames_of, scoring_order, subset
 from memnav.lit.dagger import collect_round
-from memnav.lit.expert_data import ExpertDataset, collection_settings
+from memnav.lit.expert_data import CODECS, ExpertDataset, collection_settings
 from memnav.lit.options import Sources, TaskConfig, WorkerConfig, coerce
 from memnav.models.bearing import BearingNet
 
@@ -68,7 +68,9 @@ class BearingConfig:
     data_root: str = "runs/expert_data"
     """Where datasets live (the imitation stage's ``imitation.data_root``)."""
     max_frames: int = 100_000
-    """Bound of the training dataset in frames (the imitation stage's)."""
+    """Bound of the training dataset in rows (the imitation stage's ``max_frames``)."""
+    frame_storage: str = "raw"
+    """How the training dataset stores frames (the imitation stage's ``frame_storage``)."""
     seed: int = 0
     """Collection streams (the imitation stage's ``imitation.seed``), frame draws, rolls."""
     val_scenes: int = 4
@@ -89,6 +91,9 @@ class BearingConfig:
                 raise ValueError(f"bearing.{name}: must be >= 1, got {getattr(self, name)}")
         if not self.lr > 0:
             raise ValueError(f"bearing.lr: must be > 0, got {self.lr}")
+        if self.frame_storage not in CODECS:
+            raise ValueError(f"bearing.frame_storage: one of {CODECS}, got "
+                             f"{self.frame_storage!r}")
 
 
 class _Batches(IterableDataset):
@@ -137,12 +142,12 @@ class BearingModule(L.LightningModule):
     def _world(self) -> int:
         return max(1, self.trainer.world_size) if self._trainer is not None else 1
 
-    def _collect(self, cfg, episodes: int, max_frames: int) -> ExpertDataset:
+    def _collect(self, cfg, episodes: int, max_frames: int, codec: str = "raw") -> ExpertDataset:
         c = self.cfg
         settings = collection_settings(cfg, c.collect_workers, c.seed, self.global_rank,
                                        self._world())
         pano = (c.views, c.size, c.size, 3)
-        ds = ExpertDataset.open(c.data_root, settings, pano, max_frames)
+        ds = ExpertDataset.open(c.data_root, settings, pano, max_frames, codec=codec)
         self.workers.apply_render_threads()
         stats = collect_round(ds, cfg, episodes, 0, 1.0, num_workers=c.collect_workers,
                               seed=c.seed, rank=self.global_rank, world_size=self._world(),
@@ -156,7 +161,8 @@ class BearingModule(L.LightningModule):
         if self.train_data is not None:
             return
         c = self.cfg
-        train = self._collect(self.task.env_config(self.camera()), c.episodes, c.max_frames)
+        train = self._collect(self.task.env_config(self.camera()), c.episodes, c.max_frames,
+                              c.frame_storage)
         val_cfg = eval_config("val", c.val_scenes, c.val_episodes_per_scene,
                               tuple(self.task.difficulties), self.camera(),
                               max_steps=self.task.max_steps, source=c.val_source)

@@ -29,7 +29,7 @@ def open_dataset(path: str | Path) -> ExpertDataset:
     if meta is None:
         raise ValueError(f"{path}: not an expert dataset (no meta.json)")
     return ExpertDataset(path, tuple(meta["pano"]), meta["max_frames"], meta["max_episodes"],
-                         meta["settings"], mode="r")
+                         meta["settings"], mode="r", codec=meta.get("codec", "raw"))
 
 
 def frames_of(ds: ExpertDataset, rounds: dict[int, str] | None = None) -> dict[str, np.ndarray]:

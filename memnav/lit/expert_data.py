@@ -4,7 +4,10 @@ One directory per collection setting (``ExpertDataset.open(root, settings)`` nam
 hash of the settings, so a later run with the same scenes and settings reuses it):
 
 - ``meta.json``: format version, the settings, capacities and shapes;
-- ``frames.u8`` ``(max_frames, V, H, W, 3)``: every visited panorama, uint8;
+- ``frames.u8`` ``(max_frames, V, H, W, 3)``: every visited panorama, uint8; or, with
+  ``codec="png"``, ``frames.png`` and ``frames.idx``: each panorama as lossless PNG, an
+  episode's packed into whole rows of a quarter panorama's bytes (``memnav.lit.png_frames``;
+  a frame takes ~1.8 rows on average, an episode at least one per frame);
 - ``labels.i1`` / ``taken.i1`` ``(max_frames,)``: the oracle's action at that state, and the
   action actually taken there (the next step's previous action: the agent's input);
 - ``poses.f8`` ``(max_frames, 3)``: the agent's pose (x, y, yaw) at each frame, exact;
@@ -40,8 +43,9 @@ past a truncated or missing file's end (content is not checked). It rewrites the
 atomically with the live episodes, re-extends the files, warns how many it dropped and
 keeps that count in ``repaired``. A fresh dataset (no index line) creates its files sparse.
 
-**Bound.** At most ``max_frames`` frames (``max_frames * V * H * W * 3`` bytes, e.g. 49 KiB
-per frame at 4 x 64^2) and ``max_episodes`` goals. The frames are a ring over whole episodes
+**Bound.** At most ``max_frames`` rows (a row is a frame, ``V * H * W * 3`` bytes, e.g.
+48 KiB at 4 x 64^2; with PNG frames a quarter of that) and ``max_episodes`` goals: the files
+never exceed ``disk_bound`` bytes. The frames are a ring over whole episodes
 in which **round 0 is kept**: the expert's own episodes are the same for every run with these
 settings, while a DAgger round belongs to the one run whose learner collected it, so later
 runs' rounds must not eat the demonstrations they all share. An episode is written at the
@@ -70,9 +74,11 @@ import numpy as np
 from memnav.atomic import write_json_atomic
 from memnav.file_lock import LockHeld, lock_file
 from memnav.envs.assets.fingerprint import scene_fingerprint
+from memnav.lit import png_frames
 
 FORMAT_VERSION = 1
 LOCK_NAME = ".writer.lock"
+CODECS = ("raw", "png")
 
 
 @dataclass
@@ -102,10 +108,19 @@ class EpisodeRecord:
     success: bool
     expert_share: float
     """Fraction of its steps where the expert's action was taken."""
+    span: int = 0
+    """Rows it occupies where that is more than ``length`` (PNG frames whose bytes need more
+    rows than one per frame; 0: ``length``)."""
 
     @property
     def stop(self) -> int:
+        """One past its last frame's row."""
         return self.start + self.length
+
+    @property
+    def end(self) -> int:
+        """One past the last row it occupies (the ring's unit)."""
+        return self.start + max(self.length, self.span)
 
 
 def settings_key(settings: dict[str, Any]) -> str:
@@ -246,16 +261,21 @@ class ExpertDataset:
         mode: ``"r+"`` reads and appends (takes the writer lock); ``"r"`` only reads.
         repair: drop the damaged episodes instead of refusing the dataset (a writer only).
         wait: seconds to wait for another process's writer lock (0: refuse at once).
+        codec: ``"raw"`` (uint8 frames, one row each) or ``"png"`` (lossless PNG frames
+            packed in rows of a quarter panorama, ``memnav.lit.png_frames``: ``max_frames``
+            is then a number of rows, and a frame takes ~1.8 of them on average).
     """
 
     def __init__(self, path: str | Path, pano: tuple[int, ...], max_frames: int,
                  max_episodes: int | None = None, settings: dict[str, Any] | None = None,
                  *, mode: Literal["r", "r+"] = "r+", repair: bool = False,
-                 wait: float = 0.0):
+                 wait: float = 0.0, codec: Literal["raw", "png"] = "raw"):
         if max_frames < 1:
             raise ValueError(f"max_frames: must be >= 1, got {max_frames}")
         if mode not in ("r", "r+"):
             raise ValueError(f"mode: 'r' (read) or 'r+' (read and append), got {mode!r}")
+        if codec not in CODECS:
+            raise ValueError(f"codec: one of {CODECS}, got {codec!r}")
         if repair and mode == "r":
             raise ValueError(f"{path}: repair=True rewrites the dataset and needs mode='r+'")
         self.path = Path(path)
@@ -264,6 +284,9 @@ class ExpertDataset:
         self.max_episodes = int(max_episodes or max(1, max_frames // 8))
         self.settings = settings or {}
         self.mode = mode
+        self.codec = codec
+        self.block = png_frames.block_bytes(self.pano) if codec == "png" else 0
+        """Bytes of a frame row of ``frames.png`` (0: raw frames)."""
         self.repaired = 0
         """Damaged episodes this opening dropped (``repair=True``)."""
         self._index = self.path / "index.jsonl"
@@ -281,10 +304,10 @@ class ExpertDataset:
     def open(cls, root: str | Path, settings: dict[str, Any], pano: tuple[int, ...],
              max_frames: int, max_episodes: int | None = None, *,
              mode: Literal["r", "r+"] = "r+", repair: bool = False,
-             wait: float = 0.0) -> "ExpertDataset":
+             wait: float = 0.0, codec: Literal["raw", "png"] = "raw") -> "ExpertDataset":
         """The dataset of ``settings`` under ``root`` (``root/<hash of settings>``)."""
         return cls(Path(root) / settings_key(settings), pano, max_frames, max_episodes,
-                   settings, mode=mode, repair=repair, wait=wait)
+                   settings, mode=mode, repair=repair, wait=wait, codec=codec)
 
     def close(self) -> None:
         """Releases the writer lock (the maps stay readable); appending is refused after."""
@@ -308,16 +331,29 @@ class ExpertDataset:
 
     def _layout(self) -> dict[str, tuple[Any, tuple[int, ...], str]]:
         """Each data file's dtype, shape and the capacity that sizes it."""
-        return {"frames.u8": (np.uint8, (self.max_frames, *self.pano), "max_frames"),
+        frames = ({"frames.png": (np.uint8, (self.max_frames, self.block), "max_frames"),
+                   "frames.idx": (np.int64, (self.max_frames, 2), "max_frames")}
+                  if self.codec == "png" else
+                  {"frames.u8": (np.uint8, (self.max_frames, *self.pano), "max_frames")})
+        return {**frames,
                 "labels.i1": (np.int8, (self.max_frames,), "max_frames"),
                 "taken.i1": (np.int8, (self.max_frames,), "max_frames"),
                 "poses.f8": (np.float64, (self.max_frames, 3), "max_frames"),
                 "goals.u8": (np.uint8, (self.max_episodes, *self.pano), "max_episodes")}
 
+    @property
+    def disk_bound(self) -> int:
+        """Bytes its data files can ever take (their full sizes; a fresh dataset's files are
+        sparse and grow towards it)."""
+        return sum(int(np.prod(shape)) * np.dtype(dtype).itemsize
+                   for dtype, shape, _ in self._layout().values())
+
     def _open(self, repair: bool) -> None:
         meta = {"version": FORMAT_VERSION, "pano": list(self.pano),
                 "max_frames": self.max_frames, "max_episodes": self.max_episodes,
                 "settings": json.loads(json.dumps(self.settings, default=str))}
+        if self.codec != "raw":  # raw datasets' meta.json from before codecs stays valid
+            meta["codec"] = self.codec
         old = read_meta(self.path)
         if old is None:
             if self.mode == "r":
@@ -342,7 +378,9 @@ class ExpertDataset:
             self._drop(n)
         if problems or missized:
             self._repair(len(dropped), len(problems), missized)
-        self.frames = self._map("frames.u8")
+        self.frames = (png_frames.PngFrames(self._map("frames.png"), self._map("frames.idx"),
+                                            self.pano, str(self.path / "frames.png"))
+                       if self.codec == "png" else self._map("frames.u8"))
         self.labels = self._map("labels.i1")
         self.taken = self._map("taken.i1")
         self.poses = self._map("poses.f8")
@@ -387,7 +425,7 @@ class ExpertDataset:
         given the files' ``rows``, its frames or goal past a truncated file's end. Needs
         ``self._last_n`` (the previous lines' highest ``n``), which it advances."""
         last, self._last_n = self._last_n, max(self._last_n, _int_or(rec.n, self._last_n))
-        for k in ("n", "start", "length", "goal_slot"):
+        for k in ("n", "start", "length", "goal_slot", "span"):
             if type(getattr(rec, k)) is not int:
                 return f"{k}={getattr(rec, k)!r} is not an integer"
         if rec.n <= last:  # two writers committed the same number
@@ -396,13 +434,13 @@ class ExpertDataset:
             return f"start={rec.start} outside [0, {self.max_frames})"
         if rec.length < 1:
             return f"length={rec.length} < 1"
-        if rec.stop > self.max_frames:
-            return f"start+length={rec.stop} > max_frames={self.max_frames}"
+        if rec.end > self.max_frames:
+            return f"start+length={rec.end} > max_frames={self.max_frames}"
         if not 0 <= rec.goal_slot < self.max_episodes:
             return f"goal_slot={rec.goal_slot} outside [0, {self.max_episodes})"
         for name, (_, _, cap) in self._layout().items() if rows else ():
-            if cap == "max_frames" and rec.stop > rows[name]:
-                return f"frames {rec.start}..{rec.stop} past the end of {name} ({rows[name]})"
+            if cap == "max_frames" and rec.end > rows[name]:
+                return f"frames {rec.start}..{rec.end} past the end of {name} ({rows[name]})"
             if cap == "max_episodes" and rec.goal_slot >= rows[name]:
                 return f"goal_slot={rec.goal_slot} past the end of {name} ({rows[name]})"
         return None
@@ -411,9 +449,10 @@ class ExpertDataset:
         """A damaged line as the replay admits it: it wrote its frames and goal when it
         was committed, so it still displaces the episodes it overlaps (dropped after)."""
         start = min(max(_int_or(rec.start, 0), 0), self.max_frames)
-        stop = min(max(_int_or(rec.start, 0) + _int_or(rec.length, 0), start), self.max_frames)
+        rows = max(_int_or(rec.length, 0), _int_or(rec.span, 0))
+        stop = min(max(_int_or(rec.start, 0) + rows, start), self.max_frames)
         slot = _int_or(rec.goal_slot, -1)
-        return dataclasses.replace(rec, n=-line, start=start, length=stop - start,
+        return dataclasses.replace(rec, n=-line, start=start, length=stop - start, span=0,
                                    goal_slot=slot if 0 <= slot < self.max_episodes else -1)
 
     def _repair(self, dropped: int, damaged: int, missized: list[str]) -> None:
@@ -535,9 +574,9 @@ class ExpertDataset:
         drop = []
         if rec.length > 0:
             k = bisect.bisect_left(self._starts, (rec.start, -2 ** 62))
-            if k and self.live[self._starts[k - 1][1]].stop > rec.start:
+            if k and self.live[self._starts[k - 1][1]].end > rec.start:
                 k -= 1  # the one before starts earlier but reaches into rec
-            while k < len(self._starts) and self._starts[k][0] < rec.stop:
+            while k < len(self._starts) and self._starts[k][0] < rec.end:
                 drop.append(self._starts[k][1])
                 k += 1
         if rec.goal_slot in self._slots:
@@ -551,7 +590,7 @@ class ExpertDataset:
             self._slots[rec.goal_slot] = rec.n
         if rec.n >= 0:
             self._next_n = rec.n + 1
-            self._cursor = rec.stop
+            self._cursor = rec.end
 
     def _drop(self, n: int) -> None:
         old = self.live.pop(n)
@@ -561,9 +600,9 @@ class ExpertDataset:
             self._starts.remove((old.start, n))
 
     def _place(self, n_frames: int) -> int:
-        """Where the next episode of ``n_frames`` goes (see the module's "Bound"): the
+        """Where the next episode of ``n_frames`` rows goes (see the module's "Bound"): the
         first pass returns the cursor itself wherever that fits beside round 0."""
-        kept = [(r.start, r.stop) for _, n in self._starts
+        kept = [(r.start, r.end) for _, n in self._starts
                 if (r := self.live[n]).round == 0]
         for pos in (self._cursor, 0):
             for start, stop in kept:
@@ -595,16 +634,19 @@ class ExpertDataset:
                      "closed" if self._lock is None else "a forked child's copy")
             raise ValueError(f"{self.path}: {state}; open it with mode='r+' to append")
         n_frames = len(frames)
-        if not 0 < n_frames <= self.max_frames:
-            raise ValueError(f"{self.path}: an episode of {n_frames} frames does not fit "
-                             f"max_frames={self.max_frames}")
         if frames.shape[1:] != self.pano or goal_pano.shape != self.pano:
             raise ValueError(f"{self.path}: panoramas of shape {frames.shape[1:]} / "
                              f"{goal_pano.shape}, this dataset stores {self.pano}")
+        blobs = png_frames.encode(frames) if self.codec == "png" else None
+        rows = png_frames.rows_for(blobs, self.block) if blobs else n_frames
+        if not 0 < rows <= self.max_frames:
+            raise ValueError(f"{self.path}: an episode of {n_frames} frames ({rows} rows) does "
+                             f"not fit max_frames={self.max_frames}")
         with self._lock.mutex:
             self.refresh()  # another writer object of this process may have committed
-            start = self._place(n_frames)
+            start = self._place(rows)
             rec = EpisodeRecord(n=self._next_n, start=start, length=n_frames,
+                                span=rows if rows > n_frames else 0,
                                 goal_slot=self._goal_slot(),
                                 **{k: meta[k] for k in ("scene_id", "episode_id",
                                                         "difficulty", "round", "learner",
@@ -613,7 +655,10 @@ class ExpertDataset:
                                 success=bool(meta["success"]),
                                 expert_share=float(meta["expert_share"]))
             sl = slice(start, start + n_frames)
-            self.frames[sl] = frames
+            if blobs is None:
+                self.frames[sl] = frames
+            else:
+                self.frames.write(start, blobs)
             self.labels[sl] = labels
             self.taken[sl] = taken
             self.poses[sl] = poses

@@ -40,7 +40,7 @@ from memnav.eval.agents import PolicyAgent
 from memnav.eval.harness import run_episodes
 from memnav.lit.callbacks import RunSummary
 from memnav.lit.dagger import beta_schedule, collect_round
-from memnav.lit.expert_data import EpisodeRecord, ExpertDataset, collection_settings
+from memnav.lit.expert_data import CODECS, EpisodeRecord, ExpertDataset, collection_settings
 from memnav.lit.options import EvalConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
 from memnav.models.agent import AgentConfig, MemoryAgent, join_goal_signals
@@ -89,7 +89,12 @@ class ImitationConfig:
     data_root: str = "runs/expert_data"
     """Where datasets live (one directory per collection setting, reused by later runs)."""
     max_frames: int = 100_000
-    """Dataset bound in frames (49 KiB each at 4 x 64^2; the oldest episodes go first)."""
+    """Dataset bound in rows (``frame_storage`` raw: a row is a frame, 48 KiB at 4 x 64^2;
+    png: a quarter of that, ~1.8 per frame; the oldest DAgger episodes go first)."""
+    frame_storage: str = "raw"
+    """``raw`` (uint8 frames) or ``png`` (lossless PNG, ~0.45 of raw on disk; decoding costs
+    ~0.4 ms a frame when the cache is built). Part of the dataset: the perception stage that
+    shares it must say the same."""
     seed: int = 0
     """Episode streams, DAgger's coin flips and sampled actions."""
     val_episodes: int = 0
@@ -113,6 +118,9 @@ class ImitationConfig:
                 raise ValueError(f"imitation.{name}: must be >= 1, got {getattr(self, name)}")
         if self.dagger_rounds < 0 or self.dagger_episodes < 0 or self.val_episodes < 0:
             raise ValueError("imitation.dagger_rounds, dagger_episodes, val_episodes: >= 0")
+        if self.frame_storage not in CODECS:
+            raise ValueError(f"imitation.frame_storage: one of {CODECS}, got "
+                             f"{self.frame_storage!r}")
         if self.augment_copies < 0:
             raise ValueError(f"imitation.augment_copies: must be >= 0, got {self.augment_copies}")
         beta_schedule(1, self.beta)
@@ -250,7 +258,8 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         if self._dataset is None:
             c = self.agent_config
             self._dataset = ExpertDataset.open(self.il.data_root, self.data_settings(),
-                                               (c.views, c.size, c.size, 3), self.il.max_frames)
+                                               (c.views, c.size, c.size, 3), self.il.max_frames,
+                                               codec=self.il.frame_storage)
         return self._dataset
 
     def collect(self, round_: int) -> dict:
