@@ -788,3 +788,23 @@ def test_collections_start_their_workers_at_the_configured_render_threads(
     perception._collect(perception.task.env_config(perception.camera()), 2, 1000)
     want = "7" if threads is None else str(threads)
     assert seen == [want, want]
+
+
+def test_a_run_asking_for_fewer_episodes_reads_the_ones_its_collection_commits(tmp_path):
+    """A directory holding 7 episodes read by a run of 3 (2 workers): exactly the episodes
+    a fresh collection of 3 commits, in the dataset and in the perception stage's frames."""
+    from memnav.lit.bearing_data import frames_of
+
+    big = ExpertDataset(tmp_path / "big", PANO, max_frames=5000)
+    collect_round(big, corridor_config(), 7, num_workers=2, asynchronous=False, seed=3, log=None)
+    small = ExpertDataset(tmp_path / "small", PANO, max_frames=5000)
+    collect_round(small, corridor_config(), 3, num_workers=2, asynchronous=False, seed=3,
+                  log=None)
+    picked = big.episodes({0: ""}, {0: 3}, workers=2)
+    assert len(big) == 7 and len(picked) == 3
+    assert ({(r.stream, r.seq, r.episode_id) for r in picked}
+            == {(r.stream, r.seq, r.episode_id) for r in small.episodes()})
+    a, b = frames_of(big, counts={0: 3}, workers=2), frames_of(small)
+    np.testing.assert_array_equal(a["target"], b["target"])
+    np.testing.assert_array_equal(big.frames[a["pos"]], small.frames[b["pos"]])
+    assert len(frames_of(big)["pos"]) > len(a["pos"])  # without counts: all seven

@@ -48,7 +48,7 @@ def test_png_frames_read_back_exactly_and_take_rows_as_their_bytes_need(tmp_path
     smooth, noisy = _append(ds, 1, 6, False), _append(ds, 2, 5, True)
     assert smooth.span == 0 and smooth.end == smooth.stop  # fits one row per frame
     blobs = png_frames.encode(_frames(2, 5, True))
-    assert noisy.end - noisy.start == png_frames.rows_for(blobs, ds.block) > noisy.length
+    assert noisy.end - noisy.start == png_frames.rows_for(blobs, blobs[0], ds.block) > 5
     assert noisy.start == smooth.end  # rows follow rows: no overlap, no gap
     for rec, k, nz in ((smooth, 1, False), (noisy, 2, True)):
         want = _frames(k, rec.length, nz)
@@ -56,6 +56,7 @@ def test_png_frames_read_back_exactly_and_take_rows_as_their_bytes_need(tmp_path
         np.testing.assert_array_equal(ds.frames[rec.start + 3], want[3])
         np.testing.assert_array_equal(ds.frames[np.array([rec.start + 4, rec.start])],
                                       want[[4, 0]])
+        np.testing.assert_array_equal(ds.goal(rec), want[0])  # its goal (the first frame)
     again = open_dataset(tmp_path / "d")  # read-only, codec from meta.json
     assert again.codec == "png" and len(again) == 2
     np.testing.assert_array_equal(again.frames[noisy.start:noisy.stop], _frames(2, 5, True))
@@ -71,7 +72,7 @@ def test_png_ring_keeps_its_disk_bound_and_every_live_episode_intact(tmp_path):
     raw = ExpertDataset(tmp_path / "raw", PANO, max_frames=300, max_episodes=60)
     assert ds.disk_bound < raw.disk_bound * 0.4  # a quarter of the frames' bytes, + labels
     rng = np.random.default_rng(0)
-    slack = 4096 * 7  # each of the seven files may round its last block up
+    slack = 4096 * 6  # each of the six files may round its last block up
     for k in range(120):
         _append(ds, k, int(rng.integers(1, 12)), bool(rng.random() < 0.4),
                 round_=0 if k < 4 else 1 + k // 40)
@@ -88,6 +89,7 @@ def test_png_ring_keeps_its_disk_bound_and_every_live_episode_intact(tmp_path):
             np.testing.assert_array_equal(ds.frames[rec.start:rec.stop],
                                           _frames(k, length, noisy))
             assert (ds.labels[rec.start:rec.stop] == k % 4).all()
+            np.testing.assert_array_equal(ds.goal(rec), _frames(k, 1, noisy)[0])
 
 
 def test_a_damaged_png_row_is_refused_naming_the_file_and_row(tmp_path):
@@ -99,7 +101,7 @@ def test_a_damaged_png_row_is_refused_naming_the_file_and_row(tmp_path):
         fh.write(b"\0" * n)
     ds = ExpertDataset(tmp_path / "d", PANO, max_frames=100, codec="png")
     np.testing.assert_array_equal(ds.frames[rec.start], _frames(3, 4, False)[0])
-    with pytest.raises(ValueError, match=rf"frames\.png: frame row {rec.start + 1} "):
+    with pytest.raises(ValueError, match=rf"frames\.png: row {rec.start + 1} "):
         ds.frames[rec.start:rec.stop]
 
 
@@ -122,7 +124,9 @@ calls = []
 def append(self, frames, *a, **kw):
     calls.append(1)
     if len(calls) == 3:  # mid-write: the PNGs land, the index line never does
-        self.frames.write(self._cursor, png_frames.encode(frames))
+        blobs = png_frames.encode(frames)  # where append would put them: a free goal slot
+        png_frames.write_episode(self.frames, self.goals, self._cursor, self._goal_slot(),
+                                 blobs, blobs[0])
         self.frames.flush()
         os.kill(os.getpid(), signal.SIGKILL)
     return real(self, frames, *a, **kw)

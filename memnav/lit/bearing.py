@@ -169,7 +169,8 @@ class BearingModule(L.LightningModule):
         n_val = c.val_scenes * c.val_episodes_per_scene
         val = self._collect(val_cfg, n_val, max(1000, n_val * self.task.max_steps))
         rng = np.random.default_rng([c.seed, self.global_rank])
-        self.train_data = (train, frames_of(train))
+        self.train_data = (train, frames_of(train, counts={0: c.episodes},
+                                            workers=c.collect_workers))
         self.val_data = (val, subset(frames_of(val), c.val_frames, rng))
 
     def train_batches(self):

@@ -32,12 +32,15 @@ def open_dataset(path: str | Path) -> ExpertDataset:
                          meta["settings"], mode="r", codec=meta.get("codec", "raw"))
 
 
-def frames_of(ds: ExpertDataset, rounds: dict[int, str] | None = None) -> dict[str, np.ndarray]:
-    """The frames of ``rounds`` ({round: learner}; default round 0): their positions, goal
+def frames_of(ds: ExpertDataset, rounds: dict[int, str] | None = None,
+              counts: dict[int, int] | None = None, workers: int = 1) -> dict[str, np.ndarray]:
+    """The frames of ``rounds`` ({round: learner}; default round 0), of their first
+    ``counts`` episodes where given (``ExpertDataset.episodes``): their positions, goal
     slots, labels (cos, sin, dist / 3) and step in their episode."""
     # by worker stream and position: the same order however the collection's workers
     # finished (they commit as they answer) and whether it was resumed
-    eps = sorted(ds.episodes(rounds or {0: ""}), key=lambda r: (r.round, r.stream, r.seq))
+    eps = sorted(ds.episodes(rounds or {0: ""}, counts, workers),
+                 key=lambda r: (r.round, r.stream, r.seq))
     if not eps:
         raise ValueError(f"{ds.path}: no committed episodes of rounds {rounds or {0: ''}}")
     pos = np.concatenate([np.arange(r.start, r.stop) for r in eps])

@@ -331,15 +331,17 @@ class ExpertDataset:
 
     def _layout(self) -> dict[str, tuple[Any, tuple[int, ...], str]]:
         """Each data file's dtype, shape and the capacity that sizes it."""
-        frames = ({"frames.png": (np.uint8, (self.max_frames, self.block), "max_frames"),
-                   "frames.idx": (np.int64, (self.max_frames, 2), "max_frames")}
-                  if self.codec == "png" else
-                  {"frames.u8": (np.uint8, (self.max_frames, *self.pano), "max_frames")})
-        return {**frames,
+        if self.codec == "png":
+            pixels = {"frames.png": (np.uint8, (self.max_frames, self.block), "max_frames"),
+                      "frames.idx": (np.int64, (self.max_frames, 2), "max_frames"),
+                      "goals.idx": (np.int64, (self.max_episodes, 2), "max_episodes")}
+        else:
+            pixels = {"frames.u8": (np.uint8, (self.max_frames, *self.pano), "max_frames"),
+                      "goals.u8": (np.uint8, (self.max_episodes, *self.pano), "max_episodes")}
+        return {**pixels,
                 "labels.i1": (np.int8, (self.max_frames,), "max_frames"),
                 "taken.i1": (np.int8, (self.max_frames,), "max_frames"),
-                "poses.f8": (np.float64, (self.max_frames, 3), "max_frames"),
-                "goals.u8": (np.uint8, (self.max_episodes, *self.pano), "max_episodes")}
+                "poses.f8": (np.float64, (self.max_frames, 3), "max_frames")}
 
     @property
     def disk_bound(self) -> int:
@@ -378,13 +380,15 @@ class ExpertDataset:
             self._drop(n)
         if problems or missized:
             self._repair(len(dropped), len(problems), missized)
-        self.frames = (png_frames.PngFrames(self._map("frames.png"), self._map("frames.idx"),
-                                            self.pano, str(self.path / "frames.png"))
-                       if self.codec == "png" else self._map("frames.u8"))
+        if self.codec == "png":
+            data, name = self._map("frames.png"), str(self.path / "frames.png")
+            self.frames = png_frames.PngFrames(data, self._map("frames.idx"), self.pano, name)
+            self.goals = png_frames.PngFrames(data, self._map("goals.idx"), self.pano, name)
+        else:
+            self.frames, self.goals = self._map("frames.u8"), self._map("goals.u8")
         self.labels = self._map("labels.i1")
         self.taken = self._map("taken.i1")
         self.poses = self._map("poses.f8")
-        self.goals = self._map("goals.u8")
 
     def _file_rows(self, committed: int, repair: bool) -> tuple[dict[str, int], list[str]]:
         """Whole rows each data file holds, and the files of a wrong size (``repair``
@@ -638,7 +642,8 @@ class ExpertDataset:
             raise ValueError(f"{self.path}: panoramas of shape {frames.shape[1:]} / "
                              f"{goal_pano.shape}, this dataset stores {self.pano}")
         blobs = png_frames.encode(frames) if self.codec == "png" else None
-        rows = png_frames.rows_for(blobs, self.block) if blobs else n_frames
+        goal_blob = png_frames.encode(goal_pano[None])[0] if blobs else b""
+        rows = png_frames.rows_for(blobs, goal_blob, self.block) if blobs else n_frames
         if not 0 < rows <= self.max_frames:
             raise ValueError(f"{self.path}: an episode of {n_frames} frames ({rows} rows) does "
                              f"not fit max_frames={self.max_frames}")
@@ -657,13 +662,14 @@ class ExpertDataset:
             sl = slice(start, start + n_frames)
             if blobs is None:
                 self.frames[sl] = frames
-            else:
-                self.frames.write(start, blobs)
+                self.goals[rec.goal_slot] = goal_pano
+            else:  # the goal's PNG goes in the episode's rows, and with them
+                png_frames.write_episode(self.frames, self.goals, start, rec.goal_slot,
+                                         blobs, goal_blob)
             self.labels[sl] = labels
             self.taken[sl] = taken
             self.poses[sl] = poses
-            self.goals[rec.goal_slot] = goal_pano
-            for m in (self.frames, self.labels, self.taken, self.poses, self.goals):
+            for m in (self.frames, self.goals, self.labels, self.taken, self.poses):
                 m.flush()
             with open(self._index, "ab") as fh:  # the commit
                 fh.write((json.dumps(rec.__dict__) + "\n").encode())
@@ -685,13 +691,23 @@ class ExpertDataset:
     def num_frames(self) -> int:
         return sum(r.length for r in self.live.values())
 
-    def episodes(self, rounds: dict[int, str] | None = None) -> list[EpisodeRecord]:
+    def episodes(self, rounds: dict[int, str] | None = None,
+                 counts: dict[int, int] | None = None,
+                 workers: int = 1) -> list[EpisodeRecord]:
         """Live episodes in commit order; with ``rounds`` ({round: learner}), only those of
         these rounds collected by these learners (another run's DAgger rounds are not
-        this run's data)."""
-        if rounds is None:
-            return list(self.live.values())
-        return [r for r in self.live.values() if rounds.get(r.round) == r.learner]
+        this run's data); with ``counts`` ({round: episodes}), only the episodes a collection
+        of that many over ``workers`` streams commits (each stream's first; a directory may
+        hold more, collected by a run that asked for more)."""
+        out = list(self.live.values())
+        if rounds is not None:
+            out = [r for r in out if rounds.get(r.round) == r.learner]
+        if counts is not None:
+            def quota(rec: EpisodeRecord) -> int:
+                n = counts.get(rec.round)
+                return 1 << 62 if n is None else n // workers + (rec.stream < n % workers)
+            out = [r for r in out if r.seq < quota(r)]
+        return out
 
     def committed(self, round_: int, learner: str) -> dict[int, int]:
         """{stream: episodes committed} of one round by one learner (where a resumed

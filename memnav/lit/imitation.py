@@ -285,8 +285,12 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
         return stats
 
     def episodes(self) -> list[EpisodeRecord]:
-        """This run's episodes, by round, worker stream and position in the stream."""
-        eps = self.dataset.episodes(self.rounds)
+        """This run's episodes (the first ``episodes`` of round 0 where the directory holds
+        more, and ``dagger_episodes`` of each DAgger round), by round, worker stream and
+        position in the stream."""
+        counts = {r: self.il.episodes if r == 0 else self.il.dagger_episodes
+                  for r in self.rounds}
+        eps = self.dataset.episodes(self.rounds, counts, self.il.collect_workers)
         return sorted(eps, key=lambda r: (r.round, r.stream, r.seq))
 
     @torch.no_grad()

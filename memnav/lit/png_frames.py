@@ -5,15 +5,16 @@ difficulties come to ~20 GB. Each panorama is instead one PNG (its views side by
 codec's row filters see one image; lossless: decoding gives back the exact pixels), measured
 at 0.445 of the raw size on average (0.70 for the worst episode) on the CPU houses.
 
-An episode's PNGs are packed one after another into whole **rows** of ``block`` bytes
-(``block_bytes``: a quarter of a raw panorama), starting at its first row: an episode of
-``L`` frames whose PNGs take ``B`` bytes occupies ``max(L, ceil(B / block))`` rows (each frame
-keeps its own row in the per-frame arrays: labels, poses, this table). So a dataset of
-``R`` rows never takes more than ``R * block`` bytes of frames, whatever the content; the
-ring of ``memnav.lit.expert_data`` reuses rows as it reused frames.
+An episode's PNGs (its goal's, then its frames') are packed one after another into whole
+**rows** of ``block`` bytes (``block_bytes``: a quarter of a raw panorama), starting at its
+first row: an episode of ``L`` frames whose PNGs take ``B`` bytes occupies
+``max(L, ceil(B / block))`` rows (each frame keeps its own row in the per-frame arrays:
+labels, poses, this table). So a dataset of ``R`` rows never takes more than ``R * block``
+bytes of panoramas, whatever the content; the ring of ``memnav.lit.expert_data`` reuses rows
+as it reused frames, and an episode's goal goes with its rows.
 
 ``frames.png`` ``(R, block)`` uint8 holds the bytes, ``frames.idx`` ``(R, 2)`` int64 each
-frame row's (byte offset, byte length) in it.
+frame row's (byte offset, byte length) in it, ``goals.idx`` ``(G, 2)`` each goal slot's.
 """
 
 from __future__ import annotations
@@ -42,18 +43,20 @@ def encode(frames: np.ndarray) -> list[bytes]:
     return out
 
 
-def rows_for(blobs: list[bytes], block: int) -> int:
-    """Rows an episode of these PNGs occupies: one per frame, more where its bytes need them."""
-    return max(len(blobs), -(-sum(map(len, blobs)) // block))
+def rows_for(blobs: list[bytes], goal: bytes, block: int) -> int:
+    """Rows an episode of these frame PNGs and this goal PNG occupies: one per frame, more
+    where its bytes need them."""
+    return max(len(blobs), -(-(sum(map(len, blobs)) + len(goal)) // block))
 
 
 class PngFrames:
-    """Reads and writes PNG panoramas by frame row, as the raw memmap is indexed: an int,
-    a slice or an array of rows gives ``(V, H, W, 3)`` or ``(n, V, H, W, 3)`` uint8.
+    """Reads PNG panoramas by table row, as the raw memmap is indexed: an int, a slice or an
+    array of rows gives ``(V, H, W, 3)`` or ``(n, V, H, W, 3)`` uint8.
 
     Args:
         data: the ``(R, block)`` uint8 map of ``frames.png``.
-        table: the ``(R, 2)`` int64 map of ``frames.idx``.
+        table: the ``(N, 2)`` int64 map of (byte offset, byte length) per row
+            (``frames.idx`` by frame row, ``goals.idx`` by goal slot).
         pano: one panorama's shape ``(V, H, W, 3)``.
         name: the file named in errors.
     """
@@ -66,14 +69,6 @@ class PngFrames:
     def __len__(self) -> int:
         return len(self.table)
 
-    def write(self, start: int, blobs: list[bytes]) -> None:
-        """Packs one episode's PNGs from row ``start`` (its rows must be free)."""
-        offset = start * self.data.shape[1]
-        for i, b in enumerate(blobs):
-            self.flat[offset:offset + len(b)] = np.frombuffer(b, np.uint8)
-            self.table[start + i] = (offset, len(b))
-            offset += len(b)
-
     def flush(self) -> None:
         self.data.flush()
         self.table.flush()
@@ -85,7 +80,7 @@ class PngFrames:
             img = cv2.imdecode(self.flat[offset:offset + n], cv2.IMREAD_UNCHANGED)
         v, h, w, c = self.pano
         if img is None or img.shape != (h, v * w, c):
-            raise ValueError(f"{self.name}: frame row {row} (bytes {offset}..{offset + n}) "
+            raise ValueError(f"{self.name}: row {row} (bytes {offset}..{offset + n}) "
                              "does not decode to a panorama; the dataset is damaged")
         return img.reshape(h, v, w, c).transpose(1, 0, 2, 3)
 
@@ -100,3 +95,15 @@ class PngFrames:
         for i, r in enumerate(rows):
             out[i] = self._decode(int(r))
         return out
+
+
+def write_episode(frames: PngFrames, goals: PngFrames, start: int, slot: int,
+                  blobs: list[bytes], goal: bytes) -> None:
+    """Packs one episode's goal PNG and frame PNGs from row ``start`` (rows that must be
+    free, ``rows_for`` of them), and points goal slot ``slot`` and the frame rows at them."""
+    offset = start * frames.data.shape[1]
+    for b, table, row in [(goal, goals.table, slot)] + [(b, frames.table, start + i)
+                                                       for i, b in enumerate(blobs)]:
+        frames.flat[offset:offset + len(b)] = np.frombuffer(b, np.uint8)
+        table[row] = (offset, len(b))
+        offset += len(b)
