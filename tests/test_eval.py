@@ -468,3 +468,29 @@ def test_pool_keeps_each_episode_once_without_its_lists(tmp_path):
     other.write_text(json.dumps({"split": "val", "method": "mem", "episodes": []}))
     with pytest.raises(SystemExit, match="'val'"):
         main(["pool", "--episodes", str(shards[0]), str(other), "--out", str(out)])
+
+
+def test_scaling_cli_scores_each_size_per_bin_and_on_hard_plus_extra(tmp_path):
+    import json
+
+    from memnav.eval.__main__ import main
+
+    small = [_ep("easy", True, 0.8), _ep("hard", False, 0.0), _ep("extra", False, 0.0)]
+    big = [_ep("easy", True, 0.8), _ep("hard", True, 0.5), _ep("extra", False, 0.0),
+           _ep("extra", True, 0.3)]
+    paths = []
+    for k, eps in enumerate((small, big)):
+        paths.append(tmp_path / f"{k}.json")
+        paths[-1].write_text(json.dumps({"episodes": eps}))
+    png, js, md = tmp_path / "c.png", tmp_path / "c.json", tmp_path / "c.md"
+    main(["scaling", "--episodes", f"1,200={paths[0]}", f"4800={paths[1]}", "--out", str(png),
+          "--json", str(js), "--markdown", str(md)])
+    points = json.loads(js.read_text())
+    assert list(points) == ["1200", "4800"]
+    assert points["1200"]["hard + extra"]["mean"] == 0 and points["1200"]["hard + extra"]["n"] == 2
+    assert points["4800"]["hard + extra"]["mean"] == pytest.approx(2 / 3)
+    assert points["4800"]["extra"]["n"] == 2 and "medium" not in points["4800"]
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert md.read_text().splitlines()[2].startswith("| 1200 (n=3) | 0.333 [")
+    with pytest.raises(SystemExit, match="the data size, a number"):
+        main(["scaling", "--episodes", f"big={paths[1]}", "--out", str(png)])

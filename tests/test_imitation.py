@@ -808,3 +808,21 @@ def test_a_run_asking_for_fewer_episodes_reads_the_ones_its_collection_commits(t
     np.testing.assert_array_equal(a["target"], b["target"])
     np.testing.assert_array_equal(big.frames[a["pos"]], small.frames[b["pos"]])
     assert len(frames_of(big)["pos"]) > len(a["pos"])  # without counts: all seven
+
+
+@pytest.mark.parametrize("steps, want", [(0, 4), (7, 8)])
+def test_steps_per_round_fixes_the_optimiser_steps_whatever_the_data(tmp_path, steps, want):
+    """3 episodes in batches of 2 make 2 steps a pass: 2 epochs of whole passes take 4 steps;
+    ``steps_per_round`` 7 over 2 epochs takes ceil(7 / 2) = 4 an epoch (two passes each)."""
+    from memnav.lit.imitation import ImitationModule
+
+    m = ImitationModule(
+        model=dict(backbone="small", size=16, hidden=16, head_hidden=16, augment=False),
+        imitation=dict(episodes=3, dagger_rounds=0, epochs_per_round=2, batch_size=2,
+                       steps_per_round=steps, collect_workers=1, data_root=str(tmp_path)),
+        task=corridor_task(max_steps=20), workers=dict(vector_context="sync"))
+    trainer = L.Trainer(max_epochs=-1, accelerator="cpu", logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False)
+    trainer.fit(m)
+    assert trainer.global_step == want and trainer.current_epoch == 2

@@ -27,3 +27,45 @@ stages:
                 trainer.max_time: "00:00:10:00"}
     inputs: {model.perception.stage1_checkpoint: stage1.best}
     seeded: false
+  # The data-scaling curve: the main job's clone (the RL-baseline policy reading stage 1's
+  # frozen network and the perception network) on the first 1,200, 4,800 and 10,000 of these
+  # episodes, at one training budget: 1,500 optimiser steps after the expert's round and after
+  # one DAgger round of 300 episodes; each scored on the 128 val episodes (all four bins).
+  clone1200: &clone
+    kind: fit
+    defaults: [configs/il/cpu.yaml, configs/ppo/variants/rl_baseline.yaml, configs/il/bearing_cpu.yaml,
+               configs/il/near_goal_input_cpu.yaml]
+    overrides: &clone_overrides
+      model.imitation.episodes: 1200
+      model.imitation.data_root: "${out}/expert_data"
+      model.imitation.collect_workers: 2
+      model.imitation.frame_storage: png
+      model.imitation.max_frames: 800000
+      model.task.episodes_per_scene: 6
+      model.task.difficulties: [easy, medium, hard, extra]
+      model.task.max_steps: 200
+      model.imitation.dagger_rounds: 1
+      model.imitation.dagger_episodes: 300
+      model.imitation.steps_per_round: 1500
+      trainer.max_time: "00:00:40:00"
+    inputs: &clone_inputs
+      model.model.reachability_checkpoint: stage1.best
+      model.model.encoder_checkpoint: stage1.best
+      model.model.bearing_checkpoint: perception.best
+      model.model.near_goal_checkpoint: perception.best
+  clone4800:
+    <<: *clone
+    overrides: {<<: *clone_overrides, model.imitation.episodes: 4800}
+  clone10000:
+    <<: *clone
+    overrides: {<<: *clone_overrides, model.imitation.episodes: 10000}
+  val1200: &val
+    kind: test
+    of: clone1200
+    protocol: val128
+    shards: 2
+  val4800: {<<: *val, of: clone4800}
+  val10000: {<<: *val, of: clone10000}
+report:
+  table: {"1,200 episodes": val1200.episodes, "4,800 episodes": val4800.episodes,
+          "10,000 episodes": val10000.episodes}

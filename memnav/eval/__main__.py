@@ -338,6 +338,23 @@ def blind(args) -> list[dict]:
     return rows
 
 
+def scaling(args) -> str:
+    from memnav.eval import scaling as sc
+
+    runs = {}
+    for name, episodes in _pooled(args.episodes).items():
+        try:
+            runs[float(name.replace(",", "").replace("_", ""))] = episodes
+        except ValueError:
+            raise SystemExit(f"--episodes {name}=...: the name is the data size, a number "
+                             "(e.g. 1200=val1200/episodes.json)") from None
+    points = sc.scaling_points(runs)
+    sc.plot(points, args.out, args.x_label, args.title)
+    if args.json:
+        sc.write_json(points, args.json)
+    return _write(sc.markdown(points, args.x_label), args.markdown)
+
+
 def curve(args) -> None:
     from memnav.eval.curve import blind_levels, plot_curve
 
@@ -524,6 +541,15 @@ def parser() -> argparse.ArgumentParser:
     h.add_argument("--sample", action="store_true", help="sample actions instead of argmax")
     h.add_argument("--out", required=True, help="the check's JSON")
     h.add_argument("--pictures", default=None, help="a folder for its pictures")
+    sc = sub.add_parser("scaling", help="success against the training data's size (a PNG)")
+    sc.add_argument("--episodes", nargs="+", required=True, metavar="SIZE=PATH",
+                    help="one point per SIZE (a number: episodes, frames...); a SIZE given "
+                         "more than once pools its files (shards, seeds)")
+    sc.add_argument("--x-label", default="expert episodes")
+    sc.add_argument("--title", default="")
+    sc.add_argument("--out", required=True, help="the PNG")
+    sc.add_argument("--json", default=None, help="also the points as JSON")
+    sc.add_argument("--markdown", default=None, help="also the table as markdown")
     c = sub.add_parser("curve", help="a PPO run's learning curve against reference levels")
     c.add_argument("--metrics", required=True, nargs="+", metavar="[NAME=]PATH",
                    help="runs' metrics.csv (CSVLogger); NAME= labels each curve, and the "
@@ -582,6 +608,8 @@ def main(argv: list[str] | None = None) -> None:
         return paired(args)
     if args.which == "pool":  # nor here
         return pool(args)
+    if args.which == "scaling":  # nor here
+        return scaling(args)
     if args.which == "oracle" and not args.render:  # no GL needed either
         return oracle(args)
     from memnav.envs import gl
@@ -589,12 +617,13 @@ def main(argv: list[str] | None = None) -> None:
     gl.select_backend()
     commands = {"run": run, "baselines": baselines, "table": table, "failures": failures,
                 "paired": paired, "pictures": pictures, "video": video,
-                "blind": blind, "heldout": heldout, "curve": curve, "oracle": oracle, "stop-rule": stop_rule}
+                "blind": blind, "heldout": heldout, "curve": curve, "scaling": scaling, "oracle": oracle, "stop-rule": stop_rule}
     commands[args.which](args)
 
 
 FILE_OUTPUTS = {"table": ("out",), "failures": ("out",), "paired": ("out",), "pool": ("out",),
                 "video": ("out",), "blind": ("out",), "heldout": ("out",), "curve": ("out",),
+                "scaling": ("out", "json", "markdown"),
                 "stop-rule": ("out", "json"), "oracle": ("json",)}
 """Each command's options that name a file to write (the others' ``--out`` is a folder)."""
 

@@ -64,6 +64,11 @@ class ImitationConfig:
     """DAgger's learner takes its most likely action (else it samples)."""
     epochs_per_round: int = 2
     """Passes over the aggregated data after each round's collection."""
+    steps_per_round: int = 0
+    """Optimiser steps after each round's collection, split over its ``epochs_per_round``
+    epochs, each taking as many shuffled passes as it needs (0: whole passes, however many
+    steps the data makes). Fixes the training budget where datasets of different sizes are
+    compared."""
     batch_size: int = 32
     """Episodes per optimiser step (whole episodes, one per column)."""
     lr: float = 1e-3
@@ -116,6 +121,9 @@ class ImitationConfig:
                      "collect_workers", "max_frames"):
             if getattr(self, name) < 1:
                 raise ValueError(f"imitation.{name}: must be >= 1, got {getattr(self, name)}")
+        if self.steps_per_round < 0:
+            raise ValueError(f"imitation.steps_per_round: must be >= 0, got "
+                             f"{self.steps_per_round}")
         if self.dagger_rounds < 0 or self.dagger_episodes < 0 or self.val_episodes < 0:
             raise ValueError("imitation.dagger_rounds, dagger_episodes, val_episodes: >= 0")
         if self.frame_storage not in CODECS:
@@ -419,7 +427,13 @@ class ImitationModule(PolicyEvaluation, L.LightningModule):
             self.collect(round_)
         if self._cache is None:
             self._cache = self._build_cache()
-        batches = self._batches(np.random.default_rng([self.il.seed, self.global_rank, epoch]))
+        rng = np.random.default_rng([self.il.seed, self.global_rank, epoch])
+        batches = self._batches(rng)
+        if self.il.steps_per_round:  # a fixed budget: passes until the epoch's share of it
+            want = -(-self.il.steps_per_round // e)
+            while len(batches) < want:
+                batches += self._batches(rng)
+            batches = batches[:want]
         n = len(batches)
         if self._world() > 1:  # every rank takes as many optimiser steps (DDP's all-reduce)
             count = torch.tensor([n], device=self.device)
