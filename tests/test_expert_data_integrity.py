@@ -136,9 +136,10 @@ def test_repair_of_a_deleted_file_drops_every_episode_and_brings_none_back(tmp_p
         _episode(ds, 6, k)
     assert [r.episode_id for r in ds.episodes()] == ["e1", "e2"]
     lines = (small / "index.jsonl").read_text().splitlines()
-    rec = json.loads(lines[2])
+    at = next(i for i, line in enumerate(lines) if '"e2"' in line)  # after e0's drop line
+    rec = json.loads(lines[at])
     rec["goal_slot"] = -1
-    lines[2] = json.dumps(rec)
+    lines[at] = json.dumps(rec)
     (small / "index.jsonl").write_text("\n".join(lines) + "\n")
     with pytest.warns(UserWarning, match="dropped 1 damaged episodes"):
         fixed = ExpertDataset(small, PANO, 12, 4, repair=True)
@@ -286,3 +287,76 @@ def test_a_garbage_meta_json_is_one_line_naming_the_file(tmp_path, garbage):
     (d / "meta.json").write_bytes(garbage)
     msg = _refusal(d)
     assert msg.startswith(f"{d / 'meta.json'}: ") and "the dataset's metadata is damaged" in msg
+
+
+class _Killed(Exception):
+    pass
+
+
+@pytest.mark.parametrize("codec,max_frames", [("raw", MAX_FRAMES), ("png", 400)])
+@pytest.mark.parametrize("max_episodes", [MAX_EPISODES, 64])  # the goal slots, or rows, run out
+def test_a_crash_while_overwriting_dagger_episodes_leaves_them_dropped(tmp_path, monkeypatch,
+                                                                       codec, max_frames,
+                                                                       max_episodes):
+    """The ring turns over DAgger episodes: the append logs them dropped before it writes
+    over their rows and goal slot, so a run killed before its commit leaves every live
+    episode intact. Without the drop line, the overwritten episode would be live over new
+    bytes. (A 4 x 4 PNG takes several 12-byte rows: a larger ring.)"""
+    d = tmp_path / "d"
+    ds = ExpertDataset(d, PANO, max_frames, max_episodes, codec=codec)
+    real, lines, killed = ExpertDataset._write_line, [], []
+
+    def write_line(self, obj):
+        if lines and "drop" in lines[-1]:  # the commit after a drop line: killed first
+            killed.append(obj)
+            raise _Killed
+        lines.append(obj)
+        real(self, obj)
+
+    monkeypatch.setattr(ExpertDataset, "_write_line", write_line)
+    _episode(ds, 2, 0)  # round 0 stays; DAgger episodes after it are the ring
+    for k in range(1, 40):
+        try:
+            ds.append(np.full((3, *PANO), k, np.uint8), np.full(3, k % 4),
+                      np.full(3, (k + 1) % 4), np.full((3, 3), k + 0.5),
+                      np.full(PANO, 100 + k, np.uint8), scene_id="s", episode_id=f"e{k}",
+                      difficulty="easy", goal=[0, 0, 0], round=1, learner="run",
+                      stream=0, seq=k, success=True, expert_share=1.0)
+        except _Killed:
+            break
+    else:
+        pytest.fail("the ring never turned over a DAgger episode")
+    monkeypatch.undo()
+    dropped = lines[-1]["drop"]
+    assert dropped and 0 not in dropped  # round 0 is kept
+    recs = {r["n"]: r for r in lines if "n" in r}
+    new = killed[0]
+    rows = max(new["length"], new["span"])
+    overlap = [n for n in dropped if recs[n]["start"] < new["start"] + rows
+               and new["start"] < recs[n]["start"] + max(recs[n]["length"], recs[n]["span"])]
+    if max_episodes == 64:  # slots to spare: the ring turned over rows
+        assert overlap
+    again = ExpertDataset(d, PANO, max_frames, max_episodes, codec=codec)
+    live = again.episodes()
+    assert f"e{k}" not in [r.episode_id for r in live]  # killed before its commit
+    assert not set(dropped) & {r.n for r in live}
+    assert live and all(_intact(again, r) for r in live)
+    # the same index without the drop line: an overwritten episode comes back, damaged
+    index = (d / "index.jsonl").read_text().splitlines()
+    (d / "index.jsonl").write_text("".join(l + "\n" for l in index if '"drop"' not in l))
+    unsafe = ExpertDataset(d, PANO, max_frames, max_episodes, codec=codec)
+    back = [r for r in unsafe.episodes() if r.n in dropped]
+    assert back and not all(_intact(unsafe, r) for r in back)
+
+
+def test_an_episode_with_mismatched_arrays_is_refused_before_anything_is_written(tmp_path):
+    d = _dataset(tmp_path)
+    ds = ExpertDataset(d, PANO, MAX_FRAMES, MAX_EPISODES)
+    before = (d / "index.jsonl").read_bytes()
+    with pytest.raises(ValueError, match=r"5 frames with labels 4"):
+        ds.append(np.zeros((5, *PANO), np.uint8), np.zeros(4), np.zeros(5), np.zeros((5, 3)),
+                  np.zeros(PANO, np.uint8), scene_id="s", episode_id="bad", difficulty="easy",
+                  goal=[0, 0, 0], round=0, learner="", stream=0, seq=9, success=True,
+                  expert_share=1.0)
+    assert (d / "index.jsonl").read_bytes() == before
+    assert all(_intact(ds, r) for r in ds.episodes()) and len(ds) == 3

@@ -250,8 +250,7 @@ def test_a_resumed_collection_on_a_second_rank_goes_on_where_it_stopped(tmp_path
 
 KILL_AFTER = """
 import os, signal, sys
-import numpy as np
-from memnav.lit import expert_data
+from memnav.lit import expert_data, png_frames
 from memnav.lit.dagger import collect_round
 sys.path.insert(0, {tests!r})
 from test_imitation import corridor_config, PANO
@@ -260,22 +259,31 @@ calls = []
 def append(self, frames, *a, **kw):
     calls.append(1)
     if len(calls) == 3:  # mid-write: the frames land, the index line never does
-        self.frames[self._cursor:self._cursor + len(frames)] = frames
+        if self.codec == "png":  # where append would put them: its rows and a free goal slot
+            blobs = png_frames.encode(frames)
+            png_frames.write_episode(self.frames, self.goals, self._cursor, self._goal_slot(),
+                                     blobs, blobs[0])
+        else:
+            self.frames[self._cursor:self._cursor + len(frames)] = frames
         self.frames.flush()
         os.kill(os.getpid(), signal.SIGKILL)
     return real(self, frames, *a, **kw)
 expert_data.ExpertDataset.append = append
-ds = expert_data.ExpertDataset({path!r}, PANO, max_frames=5000)
+ds = expert_data.ExpertDataset({path!r}, PANO, max_frames=5000, codec={codec!r})
 collect_round(ds, corridor_config(), 6, num_workers=2, asynchronous=False, seed=3, log=None)
 """
 
 
-def test_a_killed_collection_resumes_to_the_same_data(tmp_path):
-    code = KILL_AFTER.format(tests=str(Path(__file__).parent), path=str(tmp_path / "killed"))
+@pytest.mark.parametrize("codec", ["raw", "png"])
+def test_a_killed_collection_resumes_to_the_same_data(tmp_path, codec):
+    """Killed mid-write, a collection resumes to a fresh raw collection's episodes, pixel
+    for pixel (PNG storage is lossless)."""
+    code = KILL_AFTER.format(tests=str(Path(__file__).parent), path=str(tmp_path / "killed"),
+                             codec=codec)
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == -9, proc.stderr[-2000:]
-    killed = ExpertDataset(tmp_path / "killed", PANO, max_frames=5000)
+    killed = ExpertDataset(tmp_path / "killed", PANO, max_frames=5000, codec=codec)
     assert len(killed) == 2  # the third was in flight
     stats = collect_round(killed, corridor_config(), 6, num_workers=2, asynchronous=False,
                           seed=3, log=None)

@@ -1,11 +1,9 @@
 """The expert dataset's PNG frame storage (issue 46): lossless, an episode's PNGs packed into
 whole rows (more rows than frames only where its bytes need them), the ring and its disk
-bound hold whatever the content, a damaged row is refused naming the file, and a killed
-collection resumes to the same data."""
+bound hold whatever the content, and a damaged row is refused naming the file. A killed PNG
+collection resuming to the raw one's pixels: tests/test_imitation.py."""
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +13,6 @@ from memnav.lit import png_frames
 from memnav.lit.bearing_data import open_dataset
 from memnav.lit.expert_data import ExpertDataset
 
-ROOT = Path(__file__).resolve().parents[1]
 PANO = (4, 16, 16, 3)
 
 
@@ -111,47 +108,3 @@ def test_a_truncated_png_file_is_refused_naming_it(tmp_path):
     os.truncate(tmp_path / "d" / "frames.idx", 100)
     with pytest.raises(ValueError, match=r"frames\.idx: 100 bytes, expected 1600 bytes"):
         ExpertDataset(tmp_path / "d", PANO, max_frames=100, codec="png")
-
-
-KILL_AFTER = """
-import os, signal, sys
-from memnav.lit import expert_data, png_frames
-from memnav.lit.dagger import collect_round
-sys.path.insert(0, {tests!r})
-from test_imitation import corridor_config, PANO
-real = expert_data.ExpertDataset.append
-calls = []
-def append(self, frames, *a, **kw):
-    calls.append(1)
-    if len(calls) == 3:  # mid-write: the PNGs land, the index line never does
-        blobs = png_frames.encode(frames)  # where append would put them: a free goal slot
-        png_frames.write_episode(self.frames, self.goals, self._cursor, self._goal_slot(),
-                                 blobs, blobs[0])
-        self.frames.flush()
-        os.kill(os.getpid(), signal.SIGKILL)
-    return real(self, frames, *a, **kw)
-expert_data.ExpertDataset.append = append
-ds = expert_data.ExpertDataset({path!r}, PANO, max_frames=5000, codec="png")
-collect_round(ds, corridor_config(), 6, num_workers=2, asynchronous=False, seed=3, log=None)
-"""
-
-
-def test_a_killed_png_collection_resumes_to_the_raw_collections_pixels(tmp_path):
-    from memnav.lit.dagger import collect_round
-    from test_imitation import PANO as CPANO, _by_stream, corridor_config
-
-    code = KILL_AFTER.format(tests=str(Path(__file__).parent), path=str(tmp_path / "killed"))
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300)
-    assert proc.returncode == -9, proc.stderr[-2000:]
-    killed = ExpertDataset(tmp_path / "killed", CPANO, max_frames=5000, codec="png")
-    assert len(killed) == 2  # the third was in flight
-    stats = collect_round(killed, corridor_config(), 6, num_workers=2, asynchronous=False,
-                          seed=3, log=None)
-    assert stats["resumed"] == 2 and stats["episodes"] == 4
-    raw = ExpertDataset(tmp_path / "raw", CPANO, max_frames=5000)
-    collect_round(raw, corridor_config(), 6, num_workers=2, asynchronous=False, seed=3,
-                  log=None)
-    a, b = _by_stream(killed), _by_stream(raw)
-    assert a.keys() == b.keys() and len(a) == 6
-    assert all(a[k] == b[k] for k in a)

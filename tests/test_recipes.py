@@ -106,6 +106,27 @@ def test_every_shipped_recipe_resolves(tmp_path):
     assert get_dotted(aug, "model.model.memory") == "episodic"
 
 
+def test_an_extending_recipe_merges_stages_and_null_removes_a_stage_and_its_row(tmp_path):
+    base = _files(tmp_path)
+    ext = tmp_path / "ext.yaml"
+    ext.write_text(yaml.safe_dump({
+        "defaults": [str(base)], "seeds": [3],
+        "stages": {"baselines": None, "test": {"shards": 2}},
+        "report": {"table": {"random": None}}}))
+    recipe = load_recipe(ext)
+    assert [s.name for s in recipe.stages] == ["policy", "test"]
+    test = next(s for s in recipe.stages if s.name == "test")
+    assert test.spec["shards"] == 2 and test.spec["of"] == "policy"  # merged key by key
+    plan = resolve(ext, 3, tmp_path / "out")
+    assert plan.table == {"ours": ("test", "episodes")}
+    assert plan.stage("policy").key == resolve(base, 3, tmp_path / "out").stage("policy").key
+    # a row naming a removed stage, left in, is refused naming it
+    ext.write_text(yaml.safe_dump({"defaults": [str(base)], "stages": {"baselines": None}}))
+    with pytest.raises(ValueError, match=r"report\.table\.random: 'baselines\.random' names no "
+                                         r"stage"):
+        load_recipe(ext)
+
+
 def test_a_change_reruns_only_what_depends_on_it(tmp_path):
     path = _files(tmp_path)
     before = {s.name: s.key for s in resolve(path, 0, tmp_path / "out").stages}

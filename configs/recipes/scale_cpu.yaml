@@ -66,6 +66,31 @@ stages:
     shards: 2
   val4800: {<<: *val, of: clone4800}
   val10000: {<<: *val, of: clone10000}
+  # The same clones at a budget that grows with the data: 40 passes over each round's
+  # episodes (steps_per_round = 40 x episodes / batch 32), as the 1,200-episode clone had at
+  # 1,500 steps; and the 10,000-episode clone at twice the fixed budget.
+  clone4800_p40:
+    <<: *clone
+    overrides: {<<: *clone_overrides, model.imitation.episodes: 4800,
+                model.imitation.steps_per_round: 6000, trainer.max_time: "00:01:20:00"}
+  val4800_p40: {<<: *val, of: clone4800_p40}
+  clone2400_p40:
+    <<: *clone
+    overrides: {<<: *clone_overrides, model.imitation.episodes: 2400,
+                model.imitation.steps_per_round: 3000}
+  val2400_p40: {<<: *val, of: clone2400_p40}
+  clone10000_s3000:
+    <<: *clone
+    overrides: {<<: *clone_overrides, model.imitation.episodes: 10000,
+                model.imitation.steps_per_round: 3000}
+  val10000_s3000: {<<: *val, of: clone10000_s3000}
+  # Sliding off (Habitat's allow_sliding=False) for the 1,200-episode clone, trained with it
+  # on: the same val128 episodes.
+  val1200_nosliding: {<<: *val, of: clone1200, protocol: val128_nosliding}
 report:
   table: {"1,200 episodes": val1200.episodes, "4,800 episodes": val4800.episodes,
-          "10,000 episodes": val10000.episodes}
+          "10,000 episodes": val10000.episodes,
+          "2,400 episodes, 40 passes": val2400_p40.episodes,
+          "4,800 episodes, 40 passes": val4800_p40.episodes,
+          "10,000 episodes, 3,000 steps": val10000_s3000.episodes,
+          "1,200 episodes, sliding off": val1200_nosliding.episodes}

@@ -31,7 +31,7 @@ from memnav.envs import gl
 from memnav.envs.imagenav import ImageNavConfig
 from memnav.envs.vector import make_env_groups, make_vector_env
 from memnav.envs.workers import first_ready
-from memnav.lit.expert_data import ExpertDataset
+from memnav.lit.expert_data import ExpertDataset, quotas
 from memnav.models.agent import MemoryAgent
 
 ROUND_SEED = 7919
@@ -46,11 +46,6 @@ def beta_schedule(round_: int, beta: float) -> float:
     if round_ < 0:
         raise ValueError(f"round: expected >= 0, got {round_}")
     return 1.0 if round_ == 0 else beta ** round_
-
-
-def quotas(episodes: int, workers: int) -> list[int]:
-    """Episodes per worker: ``episodes`` dealt out as evenly as possible."""
-    return [episodes // workers + (w < episodes % workers) for w in range(workers)]
 
 
 class _Stream:

@@ -13,7 +13,8 @@ hash of the settings, so a later run with the same scenes and settings reuses it
 - ``poses.f8`` ``(max_frames, 3)``: the agent's pose (x, y, yaw) at each frame, exact;
 - ``goals.u8`` ``(max_episodes, V, H, W, 3)``: each episode's goal panorama, once;
 - ``index.jsonl``: one line per committed episode (its frames' offset and length, goal
-  slot, scene, round, the worker stream and its position in it, outcome);
+  slot, scene, round, the worker stream and its position in it, outcome), and a drop line
+  before each append that overwrites live episodes (see Writes);
 - ``.writer.lock``: flocked by the one writer, holding its pid.
 
 What the memories need is recomputed from these: the frames of an episode in order, and the
@@ -21,9 +22,15 @@ episodes of one worker stream in order (the long-term memory persists over a sce
 consecutive episodes), both given by the index.
 
 **Writes.** An episode's frames and goal are written and flushed first, then its index line
-is appended and fsynced: the line is the commit. A killed run loses at most the episodes in
-flight; on reopening, frames past the last committed episode are free space again, and a
-torn last line is ignored (a writer cuts it off, so its next line does not join it).
+is appended and fsynced: the line is the commit. An episode that will write over live
+episodes' rows or goal slot (DAgger episodes as the ring turns; round-0 ones where round 0
+alone fills it) first appends and fsyncs a
+drop line, ``{"drop": [n, ...]}``, so a run killed between the overwrite and the commit
+leaves them dropped, not live over partly new bytes (memnav before 2026-12-24 reads a
+drop line as a corrupt index line). A killed run loses at most the episodes
+in flight (and those it was about to overwrite); on reopening, frames past the last
+committed episode are free space again, and a torn last line is ignored (a writer cuts it
+off, so its next line does not join it).
 
 **One writer.** ``mode="r+"`` (the default) reads and appends and takes an exclusive
 ``flock`` on ``.writer.lock``: a writer in another process is refused at once, naming the
@@ -79,6 +86,14 @@ from memnav.lit import png_frames
 FORMAT_VERSION = 1
 LOCK_NAME = ".writer.lock"
 CODECS = ("raw", "png")
+
+
+@dataclass(frozen=True)
+class Drop:
+    """A drop line of ``index.jsonl``: these committed episodes are gone (written before
+    an append overwrites their rows or goal slot)."""
+
+    ns: tuple[int, ...]
 
 
 @dataclass
@@ -367,12 +382,13 @@ class ExpertDataset:
                              f"(differs in {diff}); use another directory or delete it")
         self._reset_view()
         recs = self._read_index(cut_torn=self.mode == "r+")
-        rows, missized = self._file_rows(len(recs), repair)
-        problems = {line: p for line, rec in recs if (p := self._problem(rec, rows))}
+        rows, missized = self._file_rows(self._nrec, repair)
+        problems = {line: p for line, rec in recs
+                    if isinstance(rec, EpisodeRecord) and (p := self._problem(rec, rows))}
         if problems and not repair:
             line, problem = next(iter(problems.items()))
             raise ValueError(f"{self._index}: line {line}: {problem}; "
-                             f"{self._damaged(len(recs))}")
+                             f"{self._damaged(self._nrec)}")
         for line, rec in recs:
             self._admit(self._stand_in(line, rec) if line in problems else rec)
         dropped = [n for n in self.live if n < 0]  # the damaged still live
@@ -510,9 +526,9 @@ class ExpertDataset:
         self._last_n = -1  # the highest n read
         self._nrec = 0  # index records read
 
-    def _read_index(self, cut_torn: bool = False) -> list[tuple[int, EpisodeRecord]]:
-        """The index's records past ``self._pos`` with their line numbers (``_pos`` and
-        ``_line`` advance past them). A torn last line is left unread, or, with
+    def _read_index(self, cut_torn: bool = False) -> list[tuple[int, EpisodeRecord | Drop]]:
+        """The index's records and drop lines past ``self._pos`` with their line numbers
+        (``_pos`` and ``_line`` advance past them). A torn last line is left unread, or, with
         ``cut_torn`` (the writer), cut off."""
         try:
             fh = open(self._index, "rb")
@@ -529,7 +545,7 @@ class ExpertDataset:
             last = k == len(segments) - 1
             if seg.strip():
                 try:
-                    out.append((self._line + k, EpisodeRecord(**json.loads(seg))))
+                    out.append((self._line + k, _parse_line(json.loads(seg))))
                 except (ValueError, TypeError) as e:
                     if not last:
                         raise ValueError(f"{self._index}: line {self._line + k} is corrupt "
@@ -545,22 +561,24 @@ class ExpertDataset:
             with open(self._index, "ab") as w:  # a whole last line, unended
                 w.write(b"\n")
             self._line, self._pos = self._line + 1, self._pos + 1
-        self._nrec += len(out)
+        self._nrec += sum(isinstance(r, EpisodeRecord) for _, r in out)
         return out
 
-    def _read_new(self) -> list[tuple[int, EpisodeRecord]]:
-        """Reads and admits the records past ``_pos``, refusing a damaged one."""
+    def _read_new(self) -> list[EpisodeRecord]:
+        """Reads and admits the records (and drop lines) past ``_pos``, refusing a damaged
+        record; returns the records."""
         recs = self._read_index()
         for line, rec in recs:
-            if (problem := self._problem(rec)) is not None:
+            if isinstance(rec, EpisodeRecord) and (problem := self._problem(rec)) is not None:
                 raise ValueError(f"{self._index}: line {line}: {problem}; "
                                  f"{self._damaged(self._nrec)}")
             self._admit(rec)
-        return recs
+        return [r for _, r in recs if isinstance(r, EpisodeRecord)]
 
     def refresh(self) -> int:
         """Reads the episodes committed since this object last read the index (by a writer
-        in another process, or another writer object in this one); returns how many.
+        in another process, or another writer object in this one); returns how many (drop
+        lines read with them may leave fewer live).
         A rewritten index (a repair) is read again whole."""
         try:
             st = os.stat(self._index)
@@ -572,20 +590,30 @@ class ExpertDataset:
             return 0
         return len(self._read_new())
 
-    def _admit(self, rec: EpisodeRecord) -> None:
-        """Makes ``rec`` live, dropping the episodes whose frames or goal slot it reuses
-        (a stand-in, ``n < 0``, may have no frames or no slot and moves no cursor)."""
-        drop = []
-        if rec.length > 0:
-            k = bisect.bisect_left(self._starts, (rec.start, -2 ** 62))
-            if k and self.live[self._starts[k - 1][1]].end > rec.start:
-                k -= 1  # the one before starts earlier but reaches into rec
-            while k < len(self._starts) and self._starts[k][0] < rec.end:
-                drop.append(self._starts[k][1])
+    def _displaced(self, start: int, end: int, goal_slot: int) -> set[int]:
+        """The live episodes whose rows overlap ``start..end`` or that hold ``goal_slot``."""
+        drop = set()
+        if end > start:
+            k = bisect.bisect_left(self._starts, (start, -2 ** 62))
+            if k and self.live[self._starts[k - 1][1]].end > start:
+                k -= 1  # the one before starts earlier but reaches into the range
+            while k < len(self._starts) and self._starts[k][0] < end:
+                drop.add(self._starts[k][1])
                 k += 1
-        if rec.goal_slot in self._slots:
-            drop.append(self._slots[rec.goal_slot])
-        for n in set(drop):
+        if goal_slot in self._slots:
+            drop.add(self._slots[goal_slot])
+        return drop
+
+    def _admit(self, rec: EpisodeRecord | Drop) -> None:
+        """Makes ``rec`` live, dropping the episodes whose frames or goal slot it reuses
+        (a stand-in, ``n < 0``, may have no frames or no slot and moves no cursor); a drop
+        line drops its episodes (those still live)."""
+        if isinstance(rec, Drop):
+            for n in rec.ns:
+                if n in self.live:
+                    self._drop(n)
+            return
+        for n in self._displaced(rec.start, rec.end, rec.goal_slot):
             self._drop(n)
         self.live[rec.n] = rec
         if rec.length > 0:
@@ -641,6 +669,10 @@ class ExpertDataset:
         if frames.shape[1:] != self.pano or goal_pano.shape != self.pano:
             raise ValueError(f"{self.path}: panoramas of shape {frames.shape[1:]} / "
                              f"{goal_pano.shape}, this dataset stores {self.pano}")
+        if not len(labels) == len(taken) == len(poses) == n_frames or np.shape(poses)[1:] != (3,):
+            raise ValueError(f"{self.path}: an episode of {n_frames} frames with labels "
+                             f"{len(labels)}, taken {len(taken)}, poses {np.shape(poses)}; expected "
+                             f"{n_frames}, {n_frames}, ({n_frames}, 3)")
         blobs = png_frames.encode(frames) if self.codec == "png" else None
         goal_blob = png_frames.encode(goal_pano[None])[0] if blobs else b""
         rows = png_frames.rows_for(blobs, goal_blob, self.block) if blobs else n_frames
@@ -659,6 +691,10 @@ class ExpertDataset:
                                 goal=[float(x) for x in meta["goal"]],
                                 success=bool(meta["success"]),
                                 expert_share=float(meta["expert_share"]))
+            displaced = self._displaced(start, start + rows, rec.goal_slot)
+            if displaced:  # logged gone before their bytes are: a crash cannot revive them
+                self._write_line({"drop": sorted(displaced)})
+                self._admit(Drop(tuple(sorted(displaced))))
             sl = slice(start, start + n_frames)
             if blobs is None:
                 self.frames[sl] = frames
@@ -671,16 +707,20 @@ class ExpertDataset:
             self.poses[sl] = poses
             for m in (self.frames, self.goals, self.labels, self.taken, self.poses):
                 m.flush()
-            with open(self._index, "ab") as fh:  # the commit
-                fh.write((json.dumps(rec.__dict__) + "\n").encode())
-                fh.flush()
-                os.fsync(fh.fileno())
-                self._ino, self._pos = os.fstat(fh.fileno()).st_ino, fh.tell()
-            self._line += 1
+            self._write_line(rec.__dict__)  # the commit
             self._nrec += 1
             self._last_n = rec.n
             self._admit(rec)
         return rec
+
+    def _write_line(self, obj: dict) -> None:
+        """Appends one index line and fsyncs it."""
+        with open(self._index, "ab") as fh:
+            fh.write((json.dumps(obj) + "\n").encode())
+            fh.flush()
+            os.fsync(fh.fileno())
+            self._ino, self._pos = os.fstat(fh.fileno()).st_ino, fh.tell()
+        self._line += 1
 
     # ------------------------------------------------------------------ reading
 
@@ -703,10 +743,12 @@ class ExpertDataset:
         if rounds is not None:
             out = [r for r in out if rounds.get(r.round) == r.learner]
         if counts is not None:
-            def quota(rec: EpisodeRecord) -> int:
-                n = counts.get(rec.round)
-                return 1 << 62 if n is None else n // workers + (rec.stream < n % workers)
-            out = [r for r in out if r.seq < quota(r)]
+            if any(not 0 <= r.stream < workers for r in out if r.round in counts):
+                bad = next(r for r in out if r.round in counts and not 0 <= r.stream < workers)
+                raise ValueError(f"{self.path}: episode {bad.n} of worker stream {bad.stream}, "
+                                 f"but counts are dealt over workers={workers}")
+            share = {r: quotas(n, workers) for r, n in counts.items()}
+            out = [r for r in out if r.round not in share or r.seq < share[r.round][r.stream]]
         return out
 
     def committed(self, round_: int, learner: str) -> dict[int, int]:
@@ -727,6 +769,24 @@ class ExpertDataset:
 
     def goal(self, rec: EpisodeRecord) -> np.ndarray:
         return self.goals[rec.goal_slot]
+
+
+def quotas(episodes: int, workers: int) -> list[int]:
+    """Episodes per worker stream: ``episodes`` dealt out as evenly as possible (the first
+    ``episodes % workers`` streams take one more)."""
+    return [episodes // workers + (w < episodes % workers) for w in range(workers)]
+
+
+def _parse_line(obj: Any) -> EpisodeRecord | Drop:
+    """An index line's JSON: an episode record, or a drop line (``TypeError`` if neither)."""
+    if isinstance(obj, dict) and set(obj) == {"drop"}:
+        ns = obj["drop"]
+        if not isinstance(ns, list) or not all(type(n) is int for n in ns):
+            raise TypeError(f"drop: expected a list of integers, got {ns!r}")
+        return Drop(tuple(ns))
+    if not isinstance(obj, dict):
+        raise TypeError(f"expected a JSON object, got {type(obj).__name__}")
+    return EpisodeRecord(**obj)
 
 
 def _int_or(value: Any, default: int) -> int:

@@ -20,7 +20,8 @@ A recipe is a mapping::
     report: {table: {ours: test.episodes, sptm: baselines.sptm}}     # NAME: STAGE.OUTPUT
 
 A stage of an extending recipe merges key by key into the base's stage of that name (lists
-are replaced; ``null`` removes the stage). What each kind takes and gives:
+are replaced; ``null`` removes the stage); so do the report's table rows (``null`` removes
+the row). What each kind takes and gives:
 ``memnav.recipes.stages``.
 """
 
@@ -130,6 +131,9 @@ def _merge_recipe(base: dict, update: dict) -> dict:
         else:
             stages[name] = copy.deepcopy(spec)
     out["stages"] = stages
+    table = (out.get("report") or {}).get("table")
+    if isinstance(table, dict):
+        out["report"]["table"] = {k: v for k, v in table.items() if v is not None}
     return out
 
 
