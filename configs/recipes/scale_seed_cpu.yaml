@@ -1,10 +1,10 @@
 # scale_cpu's 1,200-episode clone on other seeds (network initialisation and dropout; the
 # expert data, its order and the val episodes stay): how much of the data-scaling curve's
-# spread on val128 is one seed's luck. Run with --seed 1 (2, ...); stage 1, the perception
+# spread on val128 is one seed's luck. Run with --seed 1 2; stage 1, the perception
 # network and the expert data are scale_cpu's, reused.
 defaults: [scale_cpu]
 description: expert data at scale, the 1,200-episode clone on more seeds (CPU)
-seeds: [1]
+seeds: [1, 2]
 stages:
   clone4800: null
   clone10000: null
