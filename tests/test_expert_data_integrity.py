@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from memnav.lit.expert_data import ExpertDataset
+from memnav.lit.expert_data import EpisodeRecord, ExpertDataset
 
 ROOT = Path(__file__).resolve().parents[1]
 PANO = (1, 4, 4, 3)
@@ -329,11 +329,9 @@ def test_a_crash_while_overwriting_dagger_episodes_leaves_them_dropped(tmp_path,
     monkeypatch.undo()
     dropped = lines[-1]["drop"]
     assert dropped and 0 not in dropped  # round 0 is kept
-    recs = {r["n"]: r for r in lines if "n" in r}
-    new = killed[0]
-    rows = max(new["length"], new["span"])
-    overlap = [n for n in dropped if recs[n]["start"] < new["start"] + rows
-               and new["start"] < recs[n]["start"] + max(recs[n]["length"], recs[n]["span"])]
+    recs = {r["n"]: EpisodeRecord(**r) for r in lines if "n" in r}
+    new = EpisodeRecord(**killed[0])
+    overlap = [n for n in dropped if recs[n].start < new.end and new.start < recs[n].end]
     if max_episodes == 64:  # slots to spare: the ring turned over rows
         assert overlap
     again = ExpertDataset(d, PANO, max_frames, max_episodes, codec=codec)

@@ -115,7 +115,7 @@ def test_an_extending_recipe_merges_stages_and_null_removes_a_stage_and_its_row(
         "report": {"table": {"random": None}}}))
     recipe = load_recipe(ext)
     assert [s.name for s in recipe.stages] == ["policy", "test"]
-    test = next(s for s in recipe.stages if s.name == "test")
+    test = recipe.stage("test")
     assert test.spec["shards"] == 2 and test.spec["of"] == "policy"  # merged key by key
     plan = resolve(ext, 3, tmp_path / "out")
     assert plan.table == {"ours": ("test", "episodes")}

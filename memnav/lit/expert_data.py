@@ -691,10 +691,10 @@ class ExpertDataset:
                                 goal=[float(x) for x in meta["goal"]],
                                 success=bool(meta["success"]),
                                 expert_share=float(meta["expert_share"]))
-            displaced = self._displaced(start, start + rows, rec.goal_slot)
+            displaced = sorted(self._displaced(start, start + rows, rec.goal_slot))
             if displaced:  # logged gone before their bytes are: a crash cannot revive them
-                self._write_line({"drop": sorted(displaced)})
-                self._admit(Drop(tuple(sorted(displaced))))
+                self._write_line({"drop": displaced})
+                self._admit(Drop(tuple(displaced)))
             sl = slice(start, start + n_frames)
             if blobs is None:
                 self.frames[sl] = frames
@@ -743,8 +743,9 @@ class ExpertDataset:
         if rounds is not None:
             out = [r for r in out if rounds.get(r.round) == r.learner]
         if counts is not None:
-            if any(not 0 <= r.stream < workers for r in out if r.round in counts):
-                bad = next(r for r in out if r.round in counts and not 0 <= r.stream < workers)
+            bad = next((r for r in out if r.round in counts and not 0 <= r.stream < workers),
+                       None)
+            if bad is not None:
                 raise ValueError(f"{self.path}: episode {bad.n} of worker stream {bad.stream}, "
                                  f"but counts are dealt over workers={workers}")
             share = {r: quotas(n, workers) for r, n in counts.items()}
