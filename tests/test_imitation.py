@@ -705,6 +705,26 @@ def test_resuming_at_a_round_boundary_collects_the_next_round(tmp_path):
     assert [p["round"] for p in resumed.curve] == [0, 1]
 
 
+def test_val_episodes_score_the_learner_after_every_round(tmp_path):
+    """``imitation.val_episodes``: each round's curve point holds greedy success and SPL on
+    that many episodes of the evaluation options (the learning curve's clone points)."""
+    from memnav.lit.imitation import ImitationModule
+
+    module = ImitationModule(
+        model=dict(backbone="small", size=16, hidden=16, head_hidden=16, augment=False),
+        imitation=dict(episodes=3, dagger_rounds=1, dagger_episodes=2, epochs_per_round=1,
+                       collect_workers=1, data_root=str(tmp_path), val_episodes=2),
+        task=corridor_task(max_steps=20), workers=dict(vector_context="sync"),
+        evaluation=dict(source=[CORRIDOR], scenes=1, episodes_per_scene=2,
+                        difficulties=["easy"], max_steps=5))
+    L.Trainer(max_epochs=-1, accelerator="cpu", logger=False, enable_checkpointing=False,
+              enable_progress_bar=False, enable_model_summary=False).fit(module)
+    assert [p["round"] for p in module.curve] == [0, 1]
+    for p in module.curve:
+        assert p["val_episodes"] == 2
+        assert 0 <= p["val_spl"] <= p["val_success"] <= 1
+
+
 def test_a_fit_cut_inside_a_round_marks_it_incomplete_and_a_resume_completes_it(tmp_path):
     """``trainer.max_time`` stopping a fit one epoch into DAgger round 1: the curve keeps that
     round, marked incomplete with its epoch count, and warns; resumed, round 1 is recorded

@@ -240,6 +240,36 @@ def test_two_updates_with_lightning():
     assert len(m.stats["episode_length"]) > 0
 
 
+def test_val_during_fit_draws_the_curve_and_trains_as_the_run_without_it(tmp_path):
+    """``evaluation.during_fit`` with ``val_check_interval`` 1: a val point after every
+    update at its env steps (in ``val_curve.json`` and the checkpoint), and the same weights
+    as the run without the passes (they leave the random streams as they found them)."""
+    def fit(during: bool, root):
+        torch.manual_seed(0)
+        m = PPOModule(**tiny(model=dict(augment=True), evaluation=dict(
+            scenes=1, episodes_per_scene=2, difficulties=["easy"], max_steps=3,
+            during_fit=during)))
+        trainer = L.Trainer(max_steps=3 * 1 * 2, val_check_interval=1, check_val_every_n_epoch=None,
+                            accelerator="cpu", logger=False, enable_checkpointing=False,
+                            default_root_dir=root, enable_progress_bar=False,
+                            enable_model_summary=False)
+        trainer.fit(m)
+        return m, trainer
+
+    (curved, trainer), (plain, _) = fit(True, tmp_path / "a"), fit(False, tmp_path / "b")
+    assert [p["env_steps"] for p in curved.val_curve] == [12, 24, 36]  # 2 envs x 6 steps
+    assert [p["updates"] for p in curved.val_curve] == [1, 2, 3]
+    assert all(p["val_episodes"] == 2 and 0 <= p["val_success"] <= 1 for p in curved.val_curve)
+    assert json.loads((tmp_path / "a" / "val_curve.json").read_text()) == curved.val_curve
+    assert plain.val_curve == [] and not (tmp_path / "b" / "val_curve.json").exists()
+    for a, b in zip(curved.policy.parameters(), plain.policy.parameters()):
+        assert torch.equal(a, b)
+    trainer.save_checkpoint(tmp_path / "c.ckpt")
+    resumed = PPOModule(**tiny(model=dict(augment=True)))
+    resumed.on_load_checkpoint(torch.load(tmp_path / "c.ckpt", weights_only=True))
+    assert resumed.val_curve == curved.val_curve
+
+
 def test_update_logs_means_over_all_minibatches(monkeypatch):
     """One update = 2 epochs x 2 minibatches; what is logged is the mean of the four
     minibatches' statistics, not the last one's."""

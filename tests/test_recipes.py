@@ -106,6 +106,30 @@ def test_every_shipped_recipe_resolves(tmp_path):
     assert get_dotted(aug, "model.model.memory") == "episodic"
 
 
+def test_the_recipes_on_the_expert_data_at_scale_share_its_stages_and_its_dataset(tmp_path):
+    plans = {n: resolve(n, 0, tmp_path) for n in ("expert_data_cpu", "scale_cpu",
+                                                 "data_aug_scale_cpu")}
+    for stage in ("stage1", "perception"):  # one cached stage serves every recipe
+        assert len({p.stage(stage).key for p in plans.values()}) == 1, stage
+    aug = plans["data_aug_scale_cpu"]
+    assert {s.name for s in aug.stages}.isdisjoint({"bearing", "near_goal", "baselines"})
+    for stage in ("imitation", "finetune"):  # perception gives the bearing and near-goal
+        assert aug.stage(stage).inputs["model.model.bearing_checkpoint"] == ("perception", "best")
+        assert aug.stage(stage).inputs["model.model.near_goal_checkpoint"] == ("perception", "best")
+    clone = aug.stage("imitation").spec["config"]
+    plain = plans["scale_cpu"].stage("clone1200").spec["config"]
+    # the same expert episodes (collection settings and count), augmented
+    for key in ("model.task", "model.imitation"):
+        assert get_dotted(clone, key) == get_dotted(plain, key), key
+    assert get_dotted(clone, "model.task.difficulties") == ["easy", "medium", "hard", "extra"]
+    assert get_dotted(clone, "model.model.augment") is True
+    assert get_dotted(plain, "model.model.augment") is False
+    protocols = {s.name: s.spec["protocol"]["name"] for s in aug.stages if s.kind == "test"}
+    assert protocols == {"test": "test400", "test_nosliding": "test400_nosliding",
+                         "clone_val": "val128"}
+    assert aug.table["data_aug, sliding off"] == ("test_nosliding", "episodes")
+
+
 def test_an_extending_recipe_merges_stages_and_null_removes_a_stage_and_its_row(tmp_path):
     base = _files(tmp_path)
     ext = tmp_path / "ext.yaml"
@@ -347,7 +371,15 @@ def test_every_shipped_fit_stage_parses_as_the_cli_parses_it(tmp_path):
                 assert model["augment"] is recipe.vars["augment"], (name, stage.name)
                 assert model["near_goal_checkpoint"] == "placeholder.ckpt"
             if stage.name == "finetune" and name.endswith("_cpu"):
-                assert cfg["model"]["init_args"]["ppo"]["max_env_steps"] == 53760
+                want = recipe.vars.get("ppo_steps", 53760)  # the rows' budget, or the recipe's
+                assert cfg["model"]["init_args"]["ppo"]["max_env_steps"] == want
+            if name.endswith("_curve_cpu") and stage.name == "finetune":  # the val curve
+                assert cfg["model"]["init_args"]["evaluation"]["during_fit"] is True
+                assert cfg["trainer"]["val_check_interval"] == 84
+                assert cfg["trainer"]["check_val_every_n_epoch"] is None
+            if name.endswith("_curve_cpu") and stage.name == "imitation":
+                assert cfg["model"]["init_args"]["imitation"]["val_episodes"] == 48
+                assert cfg["model"]["init_args"]["evaluation"]["max_steps"] == 500
             if stage.name == "finetune" and "augment" in recipe.vars:  # the hard fine-tuning
                 assert cfg["model"]["init_args"]["task"]["failed_stop_reward"] == -0.5
             paper = name.endswith("_paper") or name.startswith("paper_")

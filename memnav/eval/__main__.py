@@ -1,5 +1,5 @@
 """``python -m memnav.eval {run,baselines,table,failures,paired,pool,report,pictures,video,blind,
-  curve,stop-rule,oracle}``.
+  curve,learning,stop-rule,oracle}``.
 
 * ``run``: one agent (``policy:CKPT``, ``sptm``, ``forward``, ``random``, ``oracle``,
   ``blind``, ``bearing``) on a protocol's episodes (``--protocol test400``:
@@ -28,6 +28,8 @@
 * ``blind``: the best blind walkers (random / forward-only, frequencies tuned on the same
   episodes): the level a policy must beat to show it uses vision (``memnav.eval.blind``).
 * ``curve``: a PPO run's learning curve (its ``metrics.csv``) against those levels.
+* ``learning``: val success against env steps through a run's imitation rounds and its
+  fine-tuning, one line per ``--run LABEL STAGE_DIR...`` (``memnav.eval.learning_curve``).
 * ``stop-rule``: a run's episodes as they would end with a STOP wherever a goal-bearing
   network predicts the goal within ``--threshold`` metres, or a near-goal detector's
   probability is above ``--threshold``, for several thresholds at once, replayed from the
@@ -373,6 +375,20 @@ def curve(args) -> None:
     print(plot_curve(runs, args.out, levels, args.title))
 
 
+def learning(args) -> None:
+    from memnav.eval.learning_curve import plot_learning_curves
+
+    runs: dict[str, list[str]] = {}
+    for label, *paths in args.run:
+        if not paths:
+            raise SystemExit(f"--run {label!r}: expected a label and the run's stage "
+                             "directories in order (imitation, then fine-tuning)")
+        if label in runs:
+            raise SystemExit(f"--run {label!r}: given twice")
+        runs[label] = paths
+    print(plot_learning_curves(runs, args.out, args.title))
+
+
 def oracle(args) -> dict:
     from memnav.eval.oracle_run import oracle_result
 
@@ -559,6 +575,13 @@ def parser() -> argparse.ArgumentParser:
     c.add_argument("--level", action="append", metavar="NAME=VALUE", help="another line")
     c.add_argument("--title", default="success on training houses")
     c.add_argument("--out", required=True)
+    lc = sub.add_parser("learning", help="val success against env steps through imitation "
+                        "and fine-tuning (the stages' summary.json)")
+    lc.add_argument("--run", action="append", nargs="+", required=True,
+                    metavar="LABEL_OR_PATH", help="a label, then the run's stages in order: "
+                    "run or recipe-stage directories (or their summary.json)")
+    lc.add_argument("--title", default="success on val houses")
+    lc.add_argument("--out", required=True, help="the PNG (the points also as .json beside it)")
     sr = sub.add_parser("stop-rule", help="a run's episodes with a STOP where a goal-bearing "
                         "network or a near-goal detector says the goal is near, replayed")
     sr.add_argument("--episodes", nargs="+", required=True, metavar="PATH",
@@ -604,6 +627,8 @@ def main(argv: list[str] | None = None) -> None:
         return report(args)
     if args.which == "curve":  # no GL needed
         return curve(args)
+    if args.which == "learning":  # nor here
+        return learning(args)
     if args.which == "paired":  # nor here
         return paired(args)
     if args.which == "pool":  # nor here
@@ -617,12 +642,14 @@ def main(argv: list[str] | None = None) -> None:
     gl.select_backend()
     commands = {"run": run, "baselines": baselines, "table": table, "failures": failures,
                 "paired": paired, "pictures": pictures, "video": video,
-                "blind": blind, "heldout": heldout, "curve": curve, "scaling": scaling, "oracle": oracle, "stop-rule": stop_rule}
+                "blind": blind, "heldout": heldout, "curve": curve, "learning": learning,
+                "scaling": scaling, "oracle": oracle, "stop-rule": stop_rule}
     commands[args.which](args)
 
 
 FILE_OUTPUTS = {"table": ("out",), "failures": ("out",), "paired": ("out",), "pool": ("out",),
                 "video": ("out",), "blind": ("out",), "heldout": ("out",), "curve": ("out",),
+                "learning": ("out",),
                 "scaling": ("out", "json", "markdown"),
                 "stop-rule": ("out", "json"), "oracle": ("json",)}
 """Each command's options that name a file to write (the others' ``--out`` is a folder)."""

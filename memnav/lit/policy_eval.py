@@ -18,6 +18,10 @@ protocol of ``configs/eval/`` instead of the episode fields.
 
 from __future__ import annotations
 
+import random
+
+import numpy as np
+import torch
 from torch.utils.data import DataLoader
 
 from memnav.envs.imagenav import ImageNavEnv
@@ -47,6 +51,10 @@ class PolicyEvaluation:
                            max_steps=e.max_steps or self.task.max_steps, source=e.source,
                            allow_sliding=e.allow_sliding)
 
+    def fit_val_point(self, table: dict) -> None:
+        """A validation pass inside fit ended (``evaluation.during_fit``) with ``table``
+        (``aggregate``'s): a learning-curve point for the module to keep (here: none)."""
+
     def _eval_loader(self, split: str) -> DataLoader:
         """Batches are stream positions: this shard's houses, ``EvalConfig.shard``."""
         cfg, e = self._eval_config(split), self.evaluation
@@ -54,7 +62,9 @@ class PolicyEvaluation:
             part = shard_range(len(cfg.scenes), cfg.episodes_per_scene, e.shard, e.num_shards)
         except ValueError as err:
             raise ValueError(f"evaluation.shard/num_shards: {err}") from err
-        return DataLoader(part, batch_size=None)
+        # its own generator: starting its iterator draws a seed, which would otherwise come
+        # from (and move) training's random stream before any hook of the pass runs
+        return DataLoader(part, batch_size=None, generator=torch.Generator())
 
     def _val_in_this_run(self) -> bool:
         """Validation runs for ``validate``, and during ``fit`` only with ``eval_during_fit``
@@ -80,6 +90,10 @@ class PolicyEvaluation:
             raise RuntimeError("policy evaluation runs in one process: use --trainer.devices 1")
         e = self.evaluation
         self._eval_split = split
+        # a pass inside fit leaves training's random streams as it found them: a run with
+        # evaluation.during_fit trains as the same run without it
+        self._rng_outside = (torch.get_rng_state(), np.random.get_state(), random.getstate()) \
+            if self.trainer.state.fn == "fit" else None
         self._eval_env = ImageNavEnv(self._eval_config(split))
         self._eval_agent = policy_agent(self.agent, e.greedy, e.seed, e.stop_below,
                                         e.stop_detector, e.stop_above,
@@ -97,8 +111,14 @@ class PolicyEvaluation:
 
     def _eval_end(self) -> None:
         self._eval_env.close()
+        if self._rng_outside is not None:
+            torch.set_rng_state(self._rng_outside[0])
+            np.random.set_state(self._rng_outside[1])
+            random.setstate(self._rng_outside[2])
         split, results = self._eval_split, self._eval_results
         table = aggregate(results)
+        if self.trainer.state.fn == "fit":
+            self.fit_val_point(table)
         for group, row in table.items():
             for metric, est in row.items():
                 self.log(f"{split}/{group}/{metric}", est.mean)

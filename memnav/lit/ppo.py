@@ -39,7 +39,8 @@ from memnav.envs import gl
 from memnav.envs.imagenav import ImageNavConfig
 from memnav.envs.render import CameraConfig
 from memnav.envs.vector import make_env_groups
-from memnav.lit.callbacks import StopOnSignal
+from memnav.atomic import write_json_atomic
+from memnav.lit.callbacks import RunSummary, StopOnSignal, run_dir
 from memnav.lit.options import EvalConfig, PPOConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
 from memnav.lit.rollout import Collector, RolloutBuffer, RolloutShape, new_stats
@@ -150,6 +151,9 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         self.env_steps = 0
         self.stats = new_stats()
         """Rolling episode metrics (last 100 episodes) of the training envs."""
+        self.val_curve: list[dict] = []
+        """Validation passes inside fit (``evaluation.during_fit``): the learning curve on
+        held-out houses, in ``val_curve.json`` and ``summary.json`` (checkpointed)."""
         self._envs = self._collector = self._buffer = self._sampler = None
 
     @property
@@ -341,6 +345,19 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
 
     # ------------------------------------------------------------------ checkpoints
 
+    def fit_val_point(self, table: dict) -> None:
+        """The learning curve on val houses: success and SPL of this pass against the env
+        steps so far, appended to ``val_curve.json`` (written atomically) and summary.json."""
+        overall = table["overall"]
+        self.val_curve.append({"env_steps": self.env_steps * max(1, self.trainer.world_size),
+                               "updates": self.updates, "val_success": overall["success"].mean,
+                               "val_spl": overall["spl"].mean,
+                               "val_episodes": overall["success"].n})
+        write_json_atomic(run_dir(self.trainer) / "val_curve.json", self.val_curve)
+        for cb in self.trainer.callbacks:
+            if isinstance(cb, RunSummary):
+                cb.extra["val_curve"] = list(self.val_curve)
+
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         """Step counters, rolling episode statistics, RNG states and the stage-1 network's
         architecture (the optimiser, loops and weights are Lightning's)."""
@@ -348,6 +365,7 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
             **self.agent.checkpoint_extras(),
             "env_steps": self.env_steps, "updates": self.updates,
             "stats": {k: list(q) for k, q in self.stats.items()},
+            "val_curve": list(self.val_curve),
             # plain types only: checkpoints must load with torch.load(weights_only=True)
             "rng": {"torch": torch.get_rng_state(), "numpy": _np_state_to_list(),
                     "python": random.getstate()}}
@@ -361,6 +379,7 @@ class PPOModule(PolicyEvaluation, L.LightningModule):
         self.updates = int(extra.get("updates", checkpoint.get("global_step", 0) // per_update))
         for k, values in extra["stats"].items():
             self.stats[k].extend(values)
+        self.val_curve = list(extra.get("val_curve", []))
         torch.set_rng_state(extra["rng"]["torch"])
         name, keys, pos, has_gauss, cached = extra["rng"]["numpy"]
         np.random.set_state((name, np.asarray(keys, np.uint32), pos, has_gauss, cached))
