@@ -18,7 +18,9 @@ stages:
                configs/il/finetune_bearing_cpu.yaml, configs/il/finetune_hard_cpu.yaml,
                configs/il/near_goal_input_cpu.yaml, configs/ppo/val_curve_cpu.yaml]
     overrides: {trainer.val_check_interval: 84, trainer.max_time: "00:02:30:00"}
-  clone_val: null  # the curve's clone points score the clone on val
+  clone_val: null  # the curve's points score the clone and the fine-tuning on val
+  finetune_val: null
   test_nosliding: null
 report:
-  table: {"${variant}, sliding off": null, "${variant} clone, val128": null}
+  table: {"${variant}, sliding off": null, "${variant} clone, val128": null,
+          "${variant} fine-tuned, val128": null}

@@ -6,7 +6,6 @@ defaults: [data_aug_scale_cpu]
 description: RL baseline, near-goal input, on the expert data at scale (CPU; goal perception, imitation, hard fine-tuning)
 vars: {variant: rl_baseline, augment: false}
 stages:
-  clone_val: null       # scale_cpu's val1200 scores this clone's configuration
   test_nosliding: null
 report:
-  table: {"${variant}, sliding off": null, "${variant} clone, val128": null}
+  table: {"${variant}, sliding off": null}

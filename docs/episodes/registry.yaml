@@ -14,6 +14,7 @@ tables:
       - {label: "RL baseline + near input, seed 2", file: hard05_seed2_rl_baseline_near_input.json, wall: "33 min"}
       - {label: "RL baseline + near input, seed 0, run again on 2026-12-24 through the runner from an empty --out", file: test400_seed0_rl_baseline_cpu_2026-12-24.json, wall: "clone 5.5 + PPO 17.2 min (12 min of it beside a test run; alone ~140 env steps/s)"}
       - {label: "+ data augmentation + near input, seed 0", file: hard05_seed0_data_aug_near_input.json, wall: "45 min (clone 16.7 + PPO 27.9)", readme: true}
+      - {label: "+ data augmentation + near input, seed 0, on the expert data at scale (goal perception; 1,200 episodes of all four bins, one DAgger round)", file: test400_seed0_data_aug_scale_cpu.json, wall: "clone 18.9 + PPO 23.8 min"}
       - {label: "+ episodic memory + near input, seed 0", file: hard05_seed0_ep_memory_near_input.json, wall: "PPO 17 min; clone 73 min beside other runs (seed 1's alone: 21)", readme: true}
       - {label: "+ episodic memory + near input, seed 1", file: hard05_seed1_ep_memory_near_input.json, wall: "41 min"}
       - {label: "+ episodic memory + near input, seed 2", file: hard05_seed2_ep_memory_near_input.json, wall: "37 min"}
