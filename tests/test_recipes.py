@@ -126,7 +126,7 @@ def test_the_recipes_on_the_expert_data_at_scale_share_its_stages_and_its_datase
     assert get_dotted(plain, "model.model.augment") is False
     protocols = {s.name: s.spec["protocol"]["name"] for s in aug.stages if s.kind == "test"}
     assert protocols == {"test": "test400", "test_nosliding": "test400_nosliding",
-                         "clone_val": "val128"}
+                         "clone_val": "val128", "finetune_val": "val128"}
     assert aug.table["data_aug, sliding off"] == ("test_nosliding", "episodes")
 
 
