@@ -35,11 +35,11 @@ from torch import nn
 from torch.distributions import Categorical
 from torch.utils.data import DataLoader, IterableDataset
 
+from memnav.atomic import write_json_atomic
 from memnav.envs import gl
 from memnav.envs.imagenav import ImageNavConfig
 from memnav.envs.render import CameraConfig
 from memnav.envs.vector import make_env_groups
-from memnav.atomic import write_json_atomic
 from memnav.lit.callbacks import RunSummary, StopOnSignal, run_dir
 from memnav.lit.options import EvalConfig, PPOConfig, TaskConfig, WorkerConfig, coerce
 from memnav.lit.policy_eval import PolicyEvaluation
