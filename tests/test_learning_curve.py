@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from memnav.eval.__main__ import main
-from memnav.eval.learning_curve import stitch
+from memnav.eval.learning_curve import run_summary, stitch
 
 EVAL = {"scenes": 4, "episodes_per_scene": 12, "difficulties": ["easy", "medium", "hard", "extra"],
         "seed": 0, "max_steps": 500}
@@ -51,6 +51,21 @@ def test_the_last_attempt_of_a_stage_is_read(tmp_path):
         {"round": 0, "frames": 7, "val_success": 1.0}]}))
     (clone / "attempt10" / "config.yaml").write_text((clone / "attempt0" / "config.yaml").read_text())
     assert stitch([clone]) == [("imitation", [(7.0, 1.0)])]  # attempt10 after attempt0..9
+
+
+def test_the_attempt_the_stage_manifest_names_is_read_before_a_later_one(tmp_path):
+    from memnav.recipes.manifest import write_manifest
+
+    clone = _clone(tmp_path / "clone")
+    (clone / "attempt1").mkdir()  # a later attempt that did not finish the stage
+    (clone / "attempt1" / "summary.json").write_text(json.dumps({"imitation_curve": [
+        {"round": 0, "frames": 7, "val_success": 1.0}]}))
+    (clone / "attempt1" / "config.yaml").write_text((clone / "attempt0" / "config.yaml").read_text())
+    # the manifest names the run by the path it had when it ran; the stage has moved since
+    write_manifest(clone, {"stage": "imitation", "status": "done",
+                           "run": "/elsewhere/stages/imitation-0/attempt0"})
+    assert run_summary(clone) == clone / "attempt0" / "summary.json"
+    assert stitch([clone]) != [("imitation", [(7.0, 1.0)])]
 
 
 def test_stages_that_score_different_val_episodes_are_refused_naming_the_field(tmp_path):

@@ -1,5 +1,11 @@
 # The "+ data augmentation" row of docs/results.md at CPU scale: the RL baseline's recipe
-# (rl_baseline_cpu.yaml) with configs/ppo/variants/data_aug.yaml.
+# (rl_baseline_cpu.yaml) with configs/ppo/variants/data_aug.yaml. The best CPU policy, so it
+# is also scored with sliding off (Habitat's allow_sliding=False) on the same 400 test
+# episodes (issue 46, item 4).
 defaults: [rl_baseline_cpu]
 description: + data augmentation, near-goal input (CPU; imitation, goal bearing, near-goal detector, hard fine-tuning)
 vars: {variant: data_aug, augment: true}
+stages:
+  test_nosliding: {kind: test, of: finetune, protocol: test400_nosliding, shards: 2}
+report:
+  table: {"${variant}, sliding off": test_nosliding.episodes}

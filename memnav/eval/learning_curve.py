@@ -22,12 +22,17 @@ EPISODE_FIELDS = ("scenes", "episodes_per_scene", "difficulties", "seed", "max_s
 
 def run_summary(path: str | Path) -> Path:
     """The ``summary.json`` of a run: the file, a run directory, or a recipe stage's directory
-    (its last attempt)."""
+    (the attempt its manifest names as finished; without a manifest, its last attempt)."""
+    from memnav.recipes.manifest import read_manifest
+
     p = Path(path)
     if p.is_file():
         return p
     if (p / "summary.json").is_file():
         return p / "summary.json"
+    run = (read_manifest(p) or {}).get("run")
+    if run and (p / Path(run).name / "summary.json").is_file():  # by name: the stage may move
+        return p / Path(run).name / "summary.json"
     attempts = sorted(p.glob("attempt*/summary.json"), key=lambda q: int(q.parent.name[7:]))
     if not attempts:
         raise SystemExit(f"{p}: no summary.json (a finished run's directory, or a recipe "
