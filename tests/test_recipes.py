@@ -130,6 +130,24 @@ def test_the_recipes_on_the_expert_data_at_scale_share_its_stages_and_its_datase
     assert aug.table["data_aug, sliding off"] == ("test_nosliding", "episodes")
 
 
+def test_the_all_bins_row_changes_only_the_clones_data(tmp_path):
+    plans = {n: resolve(n, 0, tmp_path) for n in ("data_aug_cpu", "data_aug_all_bins_cpu",
+                                                 "data_aug_scale_cpu")}
+    row, bins, scale = plans["data_aug_cpu"], plans["data_aug_all_bins_cpu"], plans["data_aug_scale_cpu"]
+    for stage in ("stage1", "bearing", "near_goal"):  # the row's goal networks, cached once
+        assert bins.stage(stage).key == row.stage(stage).key, stage
+    assert bins.stage("imitation").inputs == row.stage("imitation").inputs
+    assert bins.stage("imitation").key != row.stage("imitation").key
+    clone = bins.stage("imitation").spec["config"]
+    for key in ("model.task", "model.imitation"):  # the scale clone's episodes and budget
+        assert get_dotted(clone, key) == get_dotted(scale.stage("imitation").spec["config"], key), key
+    # PPO's options are the row's; only its input clone differs
+    assert bins.stage("finetune").spec["config"] == row.stage("finetune").spec["config"]
+    protocols = {s.name: s.spec["protocol"]["name"] for s in row.stages if s.kind == "test"}
+    assert protocols == {"test": "test400", "test_nosliding": "test400_nosliding",
+                         "clone_val": "val128", "finetune_val": "val128"}
+
+
 def test_an_extending_recipe_merges_stages_and_null_removes_a_stage_and_its_row(tmp_path):
     base = _files(tmp_path)
     ext = tmp_path / "ext.yaml"
