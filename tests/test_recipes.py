@@ -148,6 +148,23 @@ def test_the_all_bins_row_changes_only_the_clones_data(tmp_path):
                          "clone_val": "val128", "finetune_val": "val128"}
 
 
+def test_the_curve_pair_sits_on_the_rows_stages_and_differs_only_in_memory(tmp_path):
+    plans = {n: resolve(n, 0, tmp_path) for n in ("data_aug_cpu", "data_aug_curve_cpu",
+                                                 "ep_memory_aug_curve_cpu")}
+    row, aug, mem = plans["data_aug_cpu"], plans["data_aug_curve_cpu"], plans["ep_memory_aug_curve_cpu"]
+    for plan in (aug, mem):
+        for stage in ("stage1", "bearing", "near_goal"):
+            assert plan.stage(stage).key == row.stage(stage).key, stage
+        assert [s.name for s in plan.stages if s.kind == "test"] == ["test"]
+    for stage in ("imitation", "finetune"):
+        a, m = aug.stage(stage).spec["config"], mem.stage(stage).spec["config"]
+        assert get_dotted(a, "model.model.augment") is get_dotted(m, "model.model.augment") is True
+        assert get_dotted(m, "model.model.memory") == "episodic"
+        # the clone's expert episodes are the row's
+        assert get_dotted(a, "model.task") == get_dotted(row.stage(stage).spec["config"], "model.task")
+    assert get_dotted(aug.stage("finetune").spec["config"], "model.ppo.max_env_steps") == 2 * 53760
+
+
 def test_an_extending_recipe_merges_stages_and_null_removes_a_stage_and_its_row(tmp_path):
     base = _files(tmp_path)
     ext = tmp_path / "ext.yaml"
