@@ -5,8 +5,7 @@
 # detector; the PPO fine-tuning is the row's. Scored on val128 after the clone and after the
 # fine-tuning (what PPO does on the same episodes), and on the 400 test episodes with sliding
 # on and off (Habitat's allow_sliding=False, the same episodes). The baselines and blind
-# walkers are the rows' (docs/episodes/). data_aug_curve_cpu.yaml, ep_memory_aug_curve_cpu.yaml
-# and rl_baseline_scale_cpu.yaml extend it.
+# walkers are the rows' (docs/episodes/). rl_baseline_scale_cpu.yaml extends it.
 defaults: [expert_data_cpu, data_aug_cpu]
 description: + data augmentation, near-goal input, on the expert data at scale (CPU; 10,000 episodes of all four bins, goal perception, imitation, hard fine-tuning)
 additions: [imitation + DAgger, goal-perception network, fine-tuning on hard episodes with a failed-STOP cost]
