@@ -14,6 +14,7 @@ tables:
       - {label: "RL baseline + near input, seed 2", file: hard05_seed2_rl_baseline_near_input.json, wall: "33 min"}
       - {label: "RL baseline + near input, seed 0, run again on 2026-12-24 through the runner from an empty --out", file: test400_seed0_rl_baseline_cpu_2026-12-24.json, wall: "clone 5.5 + PPO 17.2 min (12 min of it beside a test run; alone ~140 env steps/s)"}
       - {label: "+ data augmentation + near input, seed 0", file: hard05_seed0_data_aug_near_input.json, wall: "45 min (clone 16.7 + PPO 27.9)", readme: true}
+      - {label: "+ data augmentation + near input, seed 0, run again on 2026-12-24 through the runner (goal-bearing and near-goal stages retrained)", file: test400_seed0_data_aug_cpu_2026-12-24.json, wall: "clone 12.7 + PPO 22.7 min", readme: true}
       - {label: "+ data augmentation + near input, seed 0, on the expert data at scale (goal perception; 1,200 episodes of all four bins, one DAgger round)", file: test400_seed0_data_aug_scale_cpu.json, wall: "clone 18.9 + PPO 23.8 min"}
       - {label: "+ episodic memory + near input, seed 0", file: hard05_seed0_ep_memory_near_input.json, wall: "PPO 17 min; clone 73 min beside other runs (seed 1's alone: 21)", readme: true}
       - {label: "+ episodic memory + near input, seed 1", file: hard05_seed1_ep_memory_near_input.json, wall: "41 min"}
@@ -30,3 +31,8 @@ tables:
       rows:
         "Ours (episodic memory, RGB), the paper": {easy: [0.78, 0.63], medium: [0.70, 0.57], hard: [0.60, 0.48], overall: [0.69, 0.56]}
         "SPTM, the paper": {easy: [0.64, 0.35], medium: [0.52, 0.27], hard: [0.36, 0.19], overall: [0.51, 0.27]}
+  test400_nosliding:
+    title: "The test split's 400 episodes with sliding off (Habitat's allow_sliding=False: a blocked move leaves the pose unchanged), greedy, 500 steps"
+    protocol: test400_nosliding
+    rows:
+      - {label: "+ data augmentation + near input, seed 0, run again on 2026-12-24 (the policy of that row of the test400 table)", file: test400_nosliding_seed0_data_aug_cpu_2026-12-24.json, wall: "clone 12.7 + PPO 22.7 min"}
