@@ -146,6 +146,11 @@ def test_the_all_bins_row_changes_only_the_clones_data(tmp_path):
     protocols = {s.name: s.spec["protocol"]["name"] for s in row.stages if s.kind == "test"}
     assert protocols == {"test": "test400", "test_nosliding": "test400_nosliding",
                          "clone_val": "val128", "finetune_val": "val128"}
+    # the all-bins clone alone is also scored on the test split
+    tests = {s.name: s for s in bins.stages if s.kind == "test"}
+    assert set(tests) == {"test", "clone_test", "clone_val", "finetune_val"}
+    assert tests["clone_test"].spec["protocol"]["name"] == "test400"
+    assert tests["clone_test"].inputs == tests["clone_val"].inputs  # the clone's checkpoint
 
 
 def test_the_curve_pair_sits_on_the_rows_stages_and_differs_only_in_memory(tmp_path):

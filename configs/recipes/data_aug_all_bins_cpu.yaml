@@ -10,9 +10,11 @@ stages:
   imitation:
     defaults: [configs/il/cpu.yaml, "configs/ppo/variants/${variant}.yaml", configs/il/bearing_cpu.yaml,
                configs/il/near_goal_input_cpu.yaml, configs/il/all_bins_cpu.yaml]
+  # the clone alone on the test split: on val128 it scored 25.0 % and PPO took it to 23.4 %
+  clone_test: {kind: test, of: imitation, protocol: test400, shards: 2}
   test_nosliding: null
   baselines: null  # the rows' (docs/episodes/)
   blind: null
 report:
-  table: {"${variant}, sliding off": null, random: null, forward: null, oracle: null, sptm: null,
+  table: {"${variant}, sliding off": null, "${variant} clone": clone_test.episodes, random: null, forward: null, oracle: null, sptm: null,
           bearing walker: null}
