@@ -16,5 +16,5 @@ stages:
   baselines: null  # the rows' (docs/episodes/)
   blind: null
 report:
-  table: {"${variant}, sliding off": null, "${variant} clone": clone_test.episodes, random: null, forward: null, oracle: null, sptm: null,
-          bearing walker: null}
+  table: {"${variant}, sliding off": null, "${variant} clone": clone_test.episodes, random: null,
+          forward: null, oracle: null, sptm: null, bearing walker: null}
