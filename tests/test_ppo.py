@@ -224,6 +224,35 @@ def test_augmentation_is_redrawn_at_update_time():
     m.teardown("fit")
 
 
+@pytest.mark.parametrize("memory", ["none", "episodic"])
+def test_augment_replay_updates_on_the_draw_the_agent_acted_on(memory, stage1_ckpt):
+    """With ``augment_replay`` the buffer keeps the features of the act-time augmentation
+    draw: before any update the ratio is exactly 1 (a fresh draw moves it), and the kept
+    features are augmented ones (not the plain panoramas' features)."""
+    torch.manual_seed(0)
+    model = dict(augment=True, freeze_encoder=True, encoder_checkpoint=stage1_ckpt,
+                 reachability_checkpoint=stage1_ckpt, memory=memory)
+    m = PPOModule(**tiny(model=dict(model, augment_replay=True)))
+    assert m.agent.keeps_features and not m.agent.caches_features
+    ro = m.collect()
+    assert ro.obs_feats is not None and ro.obs_feats.shape[:3] == (6, 2, 4)
+    logprob, _, value, _ = m.evaluate(ro, torch.arange(2))
+    assert torch.allclose(logprob, ro.logprobs, atol=1e-5)
+    assert torch.allclose(value, ro.values, atol=1e-5)
+    with torch.no_grad():
+        plain = torch.stack([m.policy.encode_views(ro.rgb[t]) for t in range(6)])
+    assert not torch.allclose(ro.obs_feats, plain, atol=1e-3)  # the augmented draw's
+    m.teardown("fit")
+    torch.manual_seed(0)
+    fresh = PPOModule(**tiny(model=model))
+    ro = fresh.collect()
+    assert ro.obs_feats is None
+    assert not torch.allclose(fresh.evaluate(ro, torch.arange(2))[0], ro.logprobs, atol=1e-4)
+    fresh.teardown("fit")
+    with pytest.raises(ValueError, match="augment_replay needs freeze_encoder"):
+        PPOModule(**tiny(model=dict(augment=True, augment_replay=True)))
+
+
 def test_two_updates_with_lightning():
     torch.manual_seed(0)
     m = PPOModule(**tiny(model=dict(augment=True)))

@@ -64,7 +64,7 @@ class RolloutShape:
             memory = (m.episodic_capacity + m.long_term_capacity, agent.reach.embed_dim)
         return cls(steps, envs, (c.views, c.size, c.size, 3), (p.lstm_layers, p.hidden), memory,
                    p.goal_signals, AUX_OUTPUTS if aux else 0,
-                   (c.views, agent.policy.encoder.out_dim) if agent.caches_features else None)
+                   (c.views, agent.policy.encoder.out_dim) if agent.keeps_features else None)
 
 
 class RolloutBuffer:

@@ -59,6 +59,11 @@ class AgentConfig:
     """Memory novelty threshold tau."""
     augment: bool = True
     """Per-view augmentation (random crop + colour jitter) at act and update time in training."""
+    augment_replay: bool = False
+    """With ``augment`` and ``freeze_encoder``: the update reuses the per-view features of the
+    draw the agent acted on, so PPO's probability ratio compares the same inputs; a fresh
+    draw moves it before any weight does (approx. KL 0.10, 39 % of samples clipped at actor
+    learning rate 0; docs/log/2026-12-25-augmentation-replay.md). Not in the paper."""
     goal_reachability: bool = False
     """Also feed the policy R(x_t, goal) of the frozen stage-1 network (not in the paper)."""
     view_similarity: bool = False
@@ -89,6 +94,9 @@ class AgentConfig:
             raise ValueError(f"memory: expected one of {MEMORY_KINDS}, got {self.memory!r}")
         if self.memory != "none" and not self.reachability_checkpoint:
             raise ValueError("memory needs reachability_checkpoint (a stage-1 checkpoint)")
+        if self.augment_replay and not self.freeze_encoder:
+            raise ValueError("augment_replay needs freeze_encoder: a training encoder's "
+                             "features of the act-time draw go stale at the first update")
         if self.goal_reachability and not self.reachability_checkpoint:
             raise ValueError("goal_reachability needs reachability_checkpoint (a stage-1 "
                              "checkpoint)")
@@ -277,6 +285,17 @@ class MemoryAgent(nn.Module):
         return self.policy.config.freeze_encoder and not self.augment.enabled
 
     @property
+    def keeps_features(self) -> bool:
+        """The update reads act-time per-view features: un-augmented ones
+        (``caches_features``) or those of the act-time augmentation draw
+        (``augment_replay``)."""
+        return self.caches_features or (self.config.augment_replay and self.augment.enabled)
+
+    def _replays(self) -> bool:
+        """Acting in training with ``augment_replay``: the features of this draw are kept."""
+        return self.training and self.augment.enabled and self.config.augment_replay
+
+    @property
     def device(self) -> torch.device:
         return next(self.policy.parameters()).device
 
@@ -430,6 +449,10 @@ class MemoryAgent(nn.Module):
         memory = None if s.memory is None else s.memory.contents()
         feats, emb = self._encode(s, rgb) if self.reach is not None else (None, None)
         score = self.goal_score(rgb, goal, s.goal_caches, emb)
+        if self._replays():  # one draw per step, encoded here: the update reads these features
+            x, g = self._augmented(rgb), self._augmented(goal)
+            return memory, score, rgb, goal, (self.policy.encode_views(x),
+                                              self.policy.encode_views(g))
         if feats is not None:  # un-augmented features of g, computed with the embedding
             return memory, score, rgb, goal, (feats, s.goal_caches.features(goal))
         if self._uses_cached_features() or self._goal_features_cached():
@@ -461,7 +484,7 @@ class MemoryAgent(nn.Module):
             actions = torch.multinomial(probs, 1, generator=generator)[:, 0].to(self.device)
         log_probs = torch.log_softmax(logits, -1).gather(-1, actions[:, None])[:, 0]
         s.state, s.prev_action, s.not_done = state, actions, torch.ones_like(not_done)
-        keep = feats if self.caches_features else None  # what the update can reuse
+        keep = feats if self.keeps_features else None  # what the update can reuse
         return ActResult(actions, log_probs, values, logits, state, prev, not_done, memory,
                          score, keep, weights)
 
