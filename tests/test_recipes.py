@@ -1,5 +1,6 @@
 """The recipe runner: composition, keys, caching, resume, provenance, dry runs and SLURM."""
 
+import copy
 import json
 import os
 import signal
@@ -178,6 +179,17 @@ def test_the_all_bins_fine_tuning_recipes_share_the_clone_and_change_one_thing_i
     model = get_dotted(replay.stage("finetune").spec["config"], "model.model")
     assert model.pop("augment_replay") is True
     assert model == get_dotted(base, "model.model")
+
+
+def test_the_replay_row_is_the_augmentation_row_with_ppo_on_the_act_time_draw(tmp_path):
+    row, replay = (resolve(n, 0, tmp_path) for n in ("data_aug_cpu", "data_aug_replay_cpu"))
+    for stage in ("stage1", "bearing", "near_goal", "imitation", "clone_val"):
+        assert replay.stage(stage).key == row.stage(stage).key, stage
+    want = copy.deepcopy(row.stage("finetune").spec["config"])
+    want["model"]["init_args"]["model"]["augment_replay"] = True
+    assert replay.stage("finetune").spec["config"] == want
+    assert {s.name for s in replay.stages if s.kind == "test"} == {"test", "clone_val",
+                                                                   "finetune_val"}
 
 def test_the_curve_pair_sits_on_the_rows_stages_and_differs_only_in_memory(tmp_path):
     plans = {n: resolve(n, 0, tmp_path) for n in ("data_aug_cpu", "data_aug_curve_cpu",
