@@ -191,6 +191,7 @@ def test_the_replay_row_is_the_augmentation_row_with_ppo_on_the_act_time_draw(tm
     assert {s.name for s in replay.stages if s.kind == "test"} == {"test", "clone_val",
                                                                    "finetune_val"}
 
+
 def test_the_curve_pair_sits_on_the_rows_stages_and_differs_only_in_memory(tmp_path):
     plans = {n: resolve(n, 0, tmp_path) for n in ("data_aug_cpu", "data_aug_curve_cpu",
                                                  "ep_memory_aug_curve_cpu")}

@@ -285,15 +285,16 @@ class MemoryAgent(nn.Module):
         return self.policy.config.freeze_encoder and not self.augment.enabled
 
     @property
+    def replays_draw(self) -> bool:
+        """``augment_replay`` with augmentation on: the update reads the features of the
+        act-time augmentation draw."""
+        return self.config.augment_replay and self.augment.enabled
+
+    @property
     def keeps_features(self) -> bool:
         """The update reads act-time per-view features: un-augmented ones
-        (``caches_features``) or those of the act-time augmentation draw
-        (``augment_replay``)."""
-        return self.caches_features or (self.config.augment_replay and self.augment.enabled)
-
-    def _replays(self) -> bool:
-        """Acting in training with ``augment_replay``: the features of this draw are kept."""
-        return self.training and self.augment.enabled and self.config.augment_replay
+        (``caches_features``) or the act-time draw's (``replays_draw``)."""
+        return self.caches_features or self.replays_draw
 
     @property
     def device(self) -> torch.device:
@@ -449,7 +450,7 @@ class MemoryAgent(nn.Module):
         memory = None if s.memory is None else s.memory.contents()
         feats, emb = self._encode(s, rgb) if self.reach is not None else (None, None)
         score = self.goal_score(rgb, goal, s.goal_caches, emb)
-        if self._replays():  # one draw per step, encoded here: the update reads these features
+        if self.training and self.replays_draw:  # one draw per step, kept for the update
             x, g = self._augmented(rgb), self._augmented(goal)
             return memory, score, rgb, goal, (self.policy.encode_views(x),
                                               self.policy.encode_views(g))
