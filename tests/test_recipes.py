@@ -181,6 +181,21 @@ def test_the_all_bins_fine_tuning_recipes_share_the_clone_and_change_one_thing_i
     assert model == get_dotted(base, "model.model")
 
 
+@pytest.mark.parametrize("name, key, value", [
+    ("data_aug_all_bins_replay_lr3_cpu", "ppo.lr", 3.0e-4),
+    ("data_aug_all_bins_replay_stop25_cpu", "task.failed_stop_reward", -0.25)])
+def test_the_replay_tuning_recipes_change_one_fine_tuning_option(tmp_path, name, key, value):
+    base, tuned = (resolve(n, 0, tmp_path) for n in ("data_aug_all_bins_replay_cpu", name))
+    for stage in ("stage1", "bearing", "near_goal", "imitation", "clone_val", "clone_test"):
+        assert tuned.stage(stage).key == base.stage(stage).key, stage
+    for stage in ("finetune", "finetune_val", "test"):
+        assert tuned.stage(stage).key != base.stage(stage).key, stage
+    want = copy.deepcopy(base.stage("finetune").spec["config"])
+    assert get_dotted(want, "model." + key) != value  # a change, not a restatement
+    set_dotted(want, "model." + key, value)
+    assert tuned.stage("finetune").spec["config"] == want
+
+
 def test_the_replay_row_is_the_augmentation_row_with_ppo_on_the_act_time_draw(tmp_path):
     row, replay = (resolve(n, 0, tmp_path) for n in ("data_aug_cpu", "data_aug_replay_cpu"))
     for stage in ("stage1", "bearing", "near_goal", "imitation", "clone_val"):
@@ -460,7 +475,8 @@ def test_every_shipped_fit_stage_parses_as_the_cli_parses_it(tmp_path):
                 assert cfg["model"]["init_args"]["imitation"]["val_episodes"] == 48
                 assert cfg["model"]["init_args"]["evaluation"]["max_steps"] == 500
             if stage.name == "finetune" and "augment" in recipe.vars:  # the hard fine-tuning
-                assert cfg["model"]["init_args"]["task"]["failed_stop_reward"] == -0.5
+                cost = {"data_aug_all_bins_replay_stop25_cpu": -0.25}.get(name, -0.5)
+                assert cfg["model"]["init_args"]["task"]["failed_stop_reward"] == cost
             paper = name.endswith("_paper") or name.startswith("paper_")
             if paper and stage.name in ("stage1", "imitation", "finetune", "ppo"):
                 assert cfg["trainer"]["strategy"] == "ddp" and cfg["trainer"]["num_nodes"] == 4
