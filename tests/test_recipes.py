@@ -183,7 +183,8 @@ def test_the_all_bins_fine_tuning_recipes_share_the_clone_and_change_one_thing_i
 
 @pytest.mark.parametrize("name, key, value", [
     ("data_aug_all_bins_replay_lr3_cpu", "ppo.lr", 3.0e-4),
-    ("data_aug_all_bins_replay_stop25_cpu", "task.failed_stop_reward", -0.25)])
+    ("data_aug_all_bins_replay_stop25_cpu", "task.failed_stop_reward", -0.25),
+    ("data_aug_all_bins_replay_2x_cpu", "ppo.max_env_steps", 107520)])
 def test_the_replay_tuning_recipes_change_one_fine_tuning_option(tmp_path, name, key, value):
     base, tuned = (resolve(n, 0, tmp_path) for n in ("data_aug_all_bins_replay_cpu", name))
     for stage in ("stage1", "bearing", "near_goal", "imitation", "clone_val", "clone_test"):
