@@ -181,18 +181,23 @@ def test_the_all_bins_fine_tuning_recipes_share_the_clone_and_change_one_thing_i
     assert model == get_dotted(base, "model.model")
 
 
-@pytest.mark.parametrize("name, key, value", [
-    ("data_aug_all_bins_replay_lr3_cpu", "ppo.lr", 3.0e-4),
-    ("data_aug_all_bins_replay_stop25_cpu", "task.failed_stop_reward", -0.25),
-    ("data_aug_all_bins_replay_2x_cpu", "ppo.max_env_steps", 107520)])
-def test_the_replay_tuning_recipes_change_one_fine_tuning_option(tmp_path, name, key, value):
-    base, tuned = (resolve(n, 0, tmp_path) for n in ("data_aug_all_bins_replay_cpu", name))
+@pytest.mark.parametrize("name, base, key, value", [
+    ("data_aug_all_bins_replay_lr3_cpu", "data_aug_all_bins_replay_cpu", "ppo.lr", 3.0e-4),
+    ("data_aug_all_bins_replay_stop25_cpu", "data_aug_all_bins_replay_cpu",
+     "task.failed_stop_reward", -0.25),
+    ("data_aug_all_bins_replay_2x_cpu", "data_aug_all_bins_replay_cpu", "ppo.max_env_steps",
+     107520),
+    ("data_aug_all_bins_wide_replay_cpu", "data_aug_all_bins_wide_ppo_cpu",
+     "model.augment_replay", True)])
+def test_the_replay_tuning_recipes_change_one_fine_tuning_option(tmp_path, name, base, key,
+                                                                 value):
+    base, tuned = (resolve(n, 0, tmp_path) for n in (base, name))
     for stage in ("stage1", "bearing", "near_goal", "imitation", "clone_val", "clone_test"):
         assert tuned.stage(stage).key == base.stage(stage).key, stage
     for stage in ("finetune", "finetune_val", "test"):
         assert tuned.stage(stage).key != base.stage(stage).key, stage
     want = copy.deepcopy(base.stage("finetune").spec["config"])
-    assert get_dotted(want, "model." + key) != value  # a change, not a restatement
+    assert get_dotted(want, "model." + key, False) != value  # a change, not a restatement
     set_dotted(want, "model." + key, value)
     assert tuned.stage("finetune").spec["config"] == want
 
