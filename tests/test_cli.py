@@ -216,7 +216,7 @@ def test_train_benchmark_with_a_policy_lag(tmp_path):
 def test_train_benchmark_over_the_cpu_configs(tmp_path):
     """Without --config, `bench train` measures each CPU config beside the render-only rate
     of the same env count and image size (here a subset, at toy sizes)."""
-    names = ["ep_memory", "frozen_encoder", "expert"]
+    names = ["ep_memory", "frozen_encoder", "data_aug_replay", "expert"]
     r, stdout = _bench("train", tmp_path / "train.json", "--tiny", "--only", *names)
     assert set(r["configs"]) == set(names) and r["tiny"]
     for name, c in r["configs"].items():
@@ -225,6 +225,9 @@ def test_train_benchmark_over_the_cpu_configs(tmp_path):
         assert name in stdout
     assert r["configs"]["ep_memory"]["memory"] == "episodic"
     assert r["configs"]["frozen_encoder"]["freeze_encoder"]
+    assert not r["configs"]["frozen_encoder"]["augment_replay"]
+    replay = r["configs"]["data_aug_replay"]  # the update reads the act-time draw's features
+    assert replay["augment"] and replay["freeze_encoder"] and replay["augment_replay"]
     assert r["configs"]["expert"]["num_envs"] == 4  # the expert acts in four env workers
     assert r["configs"]["ep_memory"]["env_groups"] == 1  # cpu.yaml: the measured best
 

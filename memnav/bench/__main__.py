@@ -63,7 +63,8 @@ def main(argv: list[str] | None = None) -> None:
                          "B); default: every CPU config (variants, frozen encoder, expert)")
     tr.add_argument("--only", nargs="+", default=None,
                     choices=["rl_baseline", "data_aug", "ep_memory", "lt_memory",
-                             "frozen_encoder", "expert"], help="these CPU configs only")
+                             "frozen_encoder", "data_aug_frozen", "data_aug_replay", "expert"],
+                    help="these CPU configs only")
     tr.add_argument("--tiny", action="store_true", help="toy sizes (testing the command)")
     tr.add_argument("--env-groups", type=int, default=None,
                     help="override workers.env_groups (1: the sequential sampler)")

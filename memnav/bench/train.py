@@ -87,9 +87,19 @@ SUITE = {
     "ep_memory": [BASE, "configs/ppo/variants/ep_memory.yaml"],
     "lt_memory": [BASE, "configs/ppo/variants/lt_memory.yaml"],
     "frozen_encoder": [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml"],
+    # augmentation on the frozen encoder, the update on a fresh draw (re-encoded) or on the
+    # act-time draw's kept features (SUITE_OVERRIDES): the data_aug recipes' two PPO paths
+    "data_aug_frozen": [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml",
+                        "configs/ppo/variants/data_aug.yaml"],
+    "data_aug_replay": [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml",
+                        "configs/ppo/variants/data_aug.yaml"],
     "expert": None,  # the shortest-path expert in the vector env workers (imitation data)
 }
 """The CPU configs ``bench train`` measures when no ``--config`` is given."""
+SUITE_OVERRIDES = {"data_aug_replay": {"model": {"augment_replay": True}}}
+"""Options of a ``SUITE`` config beyond its files."""
+FROZEN = ("frozen_encoder", "data_aug_frozen", "data_aug_replay")
+"""The ``SUITE`` configs on a frozen stage-1 encoder (given the benchmark's checkpoint)."""
 TINY = {"model": {"size": 32}, "ppo": {"num_envs": 2, "rollout_steps": 8},
         "task": {"max_steps": 20}}
 
@@ -122,8 +132,10 @@ def _render_threads(n: int | None):
 
 
 def _suite_overrides(name: str, reach: str, tiny: bool) -> dict:
-    """A ``SUITE`` config's overrides: the frozen encoder's checkpoint, ``TINY`` sizes."""
-    extra = {"model": {"encoder_checkpoint": reach}} if name == "frozen_encoder" else {}
+    """A ``SUITE`` config's overrides: its own, the frozen encoder's checkpoint, ``TINY``
+    sizes."""
+    extra = _merge(SUITE_OVERRIDES.get(name, {}),
+                   {"model": {"encoder_checkpoint": reach}} if name in FROZEN else {})
     return _merge(TINY, extra) if tiny else extra
 
 
@@ -153,7 +165,8 @@ def measure(configs: list[str], reach: str | None, updates: int, seconds: float,
     floor = statistics.mean(floor_rates)
     return {"config": configs, "num_envs": p.num_envs, "rollout_steps": p.rollout_steps,
             "backbone": c.backbone, "views": c.views, "size": c.size, "memory": c.memory,
-            "augment": c.augment, "freeze_encoder": c.freeze_encoder, "policy_lag": p.policy_lag,
+            "augment": c.augment, "freeze_encoder": c.freeze_encoder,
+            "augment_replay": c.augment_replay, "policy_lag": p.policy_lag,
             **sampler, **r,
             "render_only_steps_per_s": render, "ratio": r["env_steps_per_s"] / render,
             "env_only_steps_per_s": floor, "env_only_ratio": r["env_steps_per_s"] / floor}
