@@ -228,6 +228,9 @@ def test_the_curve_pair_sits_on_the_rows_stages_and_differs_only_in_memory(tmp_p
         # the clone's expert episodes are the row's
         assert get_dotted(a, "model.task") == get_dotted(row.stage(stage).spec["config"], "model.task")
     assert get_dotted(aug.stage("finetune").spec["config"], "model.ppo.max_env_steps") == 2 * 53760
+    for plan in (aug, mem):  # both update on the act-time draw; the clones are unchanged
+        assert get_dotted(plan.stage("finetune").spec["config"], "model.model.augment_replay")
+        assert not get_dotted(plan.stage("imitation").spec["config"], "model.model.augment_replay")
 
 
 def test_an_extending_recipe_merges_stages_and_null_removes_a_stage_and_its_row(tmp_path):
