@@ -81,6 +81,9 @@ def load_module(configs: str | list[str], reachability_checkpoint: str | None = 
 
 
 BASE = "configs/ppo/cpu.yaml"
+FROZEN_AUG = [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml",
+              "configs/ppo/variants/data_aug.yaml"]
+"""The frozen-encoder config with augmentation on."""
 SUITE = {
     "rl_baseline": [BASE, "configs/ppo/variants/rl_baseline.yaml"],
     "data_aug": [BASE, "configs/ppo/variants/data_aug.yaml"],
@@ -89,10 +92,8 @@ SUITE = {
     "frozen_encoder": [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml"],
     # augmentation on the frozen encoder, the update on a fresh draw (re-encoded) or on the
     # act-time draw's kept features (SUITE_OVERRIDES): the data_aug recipes' two PPO paths
-    "data_aug_frozen": [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml",
-                        "configs/ppo/variants/data_aug.yaml"],
-    "data_aug_replay": [BASE, "configs/ppo/recipes/learning_curve_cpu.yaml",
-                        "configs/ppo/variants/data_aug.yaml"],
+    "data_aug_frozen": FROZEN_AUG,
+    "data_aug_replay": FROZEN_AUG,
     "expert": None,  # the shortest-path expert in the vector env workers (imitation data)
 }
 """The CPU configs ``bench train`` measures when no ``--config`` is given."""
