@@ -154,34 +154,27 @@ def test_the_all_bins_row_changes_only_the_clones_data(tmp_path):
     assert tests["clone_test"].inputs == tests["clone_val"].inputs  # the clone's checkpoint
 
 
-def test_the_all_bins_fine_tuning_recipes_share_the_clone_and_change_one_thing_in_ppo(tmp_path):
-    plans = {n: resolve(n, 0, tmp_path) for n in ("data_aug_all_bins_cpu",
-                                                 "data_aug_all_bins_wide_ppo_cpu",
-                                                 "data_aug_all_bins_replay_cpu")}
-    bins, wide, replay = (plans[n] for n in ("data_aug_all_bins_cpu",
-                                             "data_aug_all_bins_wide_ppo_cpu",
-                                             "data_aug_all_bins_replay_cpu"))
-    for plan in (wide, replay):  # the clone and its scores are reused, PPO is new
-        for stage in ("stage1", "bearing", "near_goal", "imitation", "clone_val", "clone_test"):
-            assert plan.stage(stage).key == bins.stage(stage).key, stage
-        for stage in ("finetune", "finetune_val", "test"):
-            assert plan.stage(stage).key != bins.stage(stage).key, stage
+def test_the_wide_ppo_recipe_shares_the_clone_and_trains_on_all_four_bins(tmp_path):
+    bins, wide = (resolve(n, 0, tmp_path) for n in ("data_aug_all_bins_cpu",
+                                                    "data_aug_all_bins_wide_ppo_cpu"))
+    for stage in ("stage1", "bearing", "near_goal", "imitation", "clone_val", "clone_test"):
+        assert wide.stage(stage).key == bins.stage(stage).key, stage  # the clone is reused
+    for stage in ("finetune", "finetune_val", "test"):
+        assert wide.stage(stage).key != bins.stage(stage).key, stage  # PPO is new
     base = bins.stage("finetune").spec["config"]
-    task = get_dotted(wide.stage("finetune").spec["config"], "model.task")
+    cfg = wide.stage("finetune").spec["config"]
+    task = get_dotted(cfg, "model.task")
     assert task["difficulties"] == ["easy", "medium", "hard", "extra"] and task["max_steps"] == 500
     assert {k: v for k, v in task.items() if k not in ("difficulties", "max_steps",
                                                        "episodes_per_scene")} == \
         {k: v for k, v in get_dotted(base, "model.task").items()
          if k not in ("difficulties", "max_steps", "episodes_per_scene")}
-    for plan in (wide, replay):  # nothing else in PPO moves
-        cfg = plan.stage("finetune").spec["config"]
-        assert get_dotted(cfg, "model.ppo") == get_dotted(base, "model.ppo")
-    model = get_dotted(replay.stage("finetune").spec["config"], "model.model")
-    assert model.pop("augment_replay") is True
-    assert model == get_dotted(base, "model.model")
+    assert get_dotted(cfg, "model.ppo") == get_dotted(base, "model.ppo")  # nothing else moves
+    assert get_dotted(cfg, "model.model") == get_dotted(base, "model.model")
 
 
 @pytest.mark.parametrize("name, base, key, value", [
+    ("data_aug_all_bins_replay_cpu", "data_aug_all_bins_cpu", "model.augment_replay", True),
     ("data_aug_all_bins_replay_lr3_cpu", "data_aug_all_bins_replay_cpu", "ppo.lr", 3.0e-4),
     ("data_aug_all_bins_replay_stop25_cpu", "data_aug_all_bins_replay_cpu",
      "task.failed_stop_reward", -0.25),
