@@ -289,6 +289,37 @@ def test_expert_action_is_the_followers_and_reaches_the_goal(monkeypatch):
     env.close()
 
 
+@pytest.mark.parametrize("fraction", [0.8, 0.4])
+def test_the_expert_stops_under_its_fraction_of_the_radius(fraction):
+    """Following ``info["expert_action"]`` ends every episode with a STOP under
+    ``expert_stop_fraction`` x the success distance, and no earlier: before the STOP the
+    geodesic distance was never under it."""
+    env = ImageNavEnv(ImageNavConfig(scenes=("house_000000", "house_000005"),
+                                     episodes_per_scene=6, render_observations=False,
+                                     difficulties=("easy", "medium", "hard"),
+                                     expert_action=True, expert_stop_fraction=fraction))
+    _, info = env.reset(seed=0)
+    for _ in range(8):
+        seen = [info["distance_to_goal"]]
+        while True:
+            action = info["expert_action"]
+            _, _, term, trunc, info = env.step(action)
+            if term or trunc:
+                break
+            seen.append(info["distance_to_goal"])
+        assert term and action == Action.STOP and info["success"]
+        assert seen[-1] < fraction * env.success_radius  # it stopped under the fraction
+        assert min(seen[:-1], default=np.inf) >= fraction * env.success_radius  # not before
+        _, info = env.reset()
+    env.close()
+
+
+def test_the_expert_stop_fraction_must_be_a_fraction():
+    for bad in (0.0, -0.5, 1.5):
+        with pytest.raises(ValueError, match="expert_stop_fraction"):
+            ImageNavConfig(**SMALL, expert_stop_fraction=bad)
+
+
 def test_an_env_keeps_recent_scenes_built(monkeypatch):
     """Returning to a scene within ``scene_cache`` reuses its build; past it, it is rebuilt."""
     from memnav.envs import imagenav

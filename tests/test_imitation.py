@@ -778,6 +778,25 @@ def test_sliding_off_is_another_collection_and_sliding_on_keeps_the_old_key():
     assert settings_key(on) != settings_key(off)
 
 
+def test_another_expert_stop_is_another_collection_and_the_default_keeps_the_old_key():
+    """The labels depend on where the expert stops: a collection with another
+    ``expert_stop_fraction`` gets its own directory, while the default keeps the key the
+    datasets had before the option existed (the task option reaches the env config)."""
+    from dataclasses import replace
+
+    from memnav.lit.expert_data import collection_settings, settings_key
+    from memnav.lit.options import TaskConfig
+
+    cfg = corridor_config()
+    default = collection_settings(cfg, 2, 0)
+    deep = collection_settings(replace(cfg, expert_stop_fraction=0.4), 2, 0)
+    assert "expert_stop_fraction" not in default
+    assert deep == {**default, "expert_stop_fraction": 0.4}
+    assert settings_key(default) != settings_key(deep)
+    task = TaskConfig(scenes=("house_000003",), expert_stop_fraction=0.4)
+    assert task.env_config(CameraConfig()).expert_stop_fraction == 0.4
+
+
 @pytest.mark.parametrize("threads", [0, 1, None])
 def test_collections_start_their_workers_at_the_configured_render_threads(
         tmp_path, monkeypatch, threads):

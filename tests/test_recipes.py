@@ -206,6 +206,20 @@ def test_the_replay_row_is_the_augmentation_row_with_ppo_on_the_act_time_draw(tm
                                                                    "finetune_val"}
 
 
+def test_the_deep_stop_recipe_changes_only_where_the_clones_expert_stops(tmp_path):
+    base, deep = (resolve(n, 0, tmp_path) for n in ("data_aug_all_bins_replay_cpu",
+                                                    "data_aug_all_bins_replay_deep_stop_cpu"))
+    for stage in ("stage1", "bearing", "near_goal"):
+        assert deep.stage(stage).key == base.stage(stage).key, stage  # the goal networks
+    for stage in ("imitation", "finetune", "finetune_val", "test"):
+        assert deep.stage(stage).key != base.stage(stage).key, stage
+    want = copy.deepcopy(base.stage("imitation").spec["config"])
+    assert get_dotted(want, "model.task.expert_stop_fraction", None) is None  # the default
+    set_dotted(want, "model.task.expert_stop_fraction", 0.4)
+    assert deep.stage("imitation").spec["config"] == want
+    assert deep.stage("finetune").spec["config"] == base.stage("finetune").spec["config"]
+
+
 def test_the_curve_pair_sits_on_the_rows_stages_and_differs_only_in_memory(tmp_path):
     plans = {n: resolve(n, 0, tmp_path) for n in ("data_aug_cpu", "data_aug_curve_cpu",
                                                  "ep_memory_aug_curve_cpu")}

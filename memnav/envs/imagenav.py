@@ -74,6 +74,11 @@ class ImageNavConfig:
     """Add ``info["goal_cos"]``, ``info["goal_sin"]``: the direction of the shortest path
     (the oracle's next waypoint) relative to the agent's heading. Privileged: for auxiliary
     losses at training time, never for the policy's input."""
+    expert_stop_fraction: float = 0.8
+    """The shortest-path follower (the expert of imitation and DAgger, the oracle) STOPs once
+    the geodesic distance is under this fraction of ``success_distance``. 0.8 stops just
+    inside the radius; a smaller one teaches a clone to walk closer before it stops (not in
+    the paper)."""
     expert_action: bool = False
     """Add ``info["expert_action"]``: the shortest-path follower's next action from the
     returned observation's state (``memnav.envs.oracle``), and ``info["goal_pose"]``.
@@ -99,6 +104,9 @@ class ImageNavConfig:
         if self.progress_mode not in ("delta", "best"):
             raise ValueError(f"ImageNavConfig.progress_mode: expected 'delta' or 'best', got "
                              f"{self.progress_mode!r}")
+        if not 0.0 < self.expert_stop_fraction <= 1.0:
+            raise ValueError("ImageNavConfig.expert_stop_fraction: expected a fraction of the "
+                             f"success distance in (0, 1], got {self.expert_stop_fraction!r}")
         if self.episodes_per_scene < 1 or self.max_steps < 1 or self.goals_per_start < 1:
             raise ValueError("ImageNavConfig: episodes_per_scene, max_steps and goals_per_start "
                              f"must be >= 1, got {self.episodes_per_scene}, {self.max_steps}, "

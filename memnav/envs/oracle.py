@@ -82,7 +82,9 @@ class ShortestPathFollower:
 
 
 def follower_for(env) -> ShortestPathFollower:
-    """The follower for an ImageNavEnv's current episode (privileged information)."""
+    """The follower for an ImageNavEnv's current episode (privileged information); it STOPs
+    under ``expert_stop_fraction`` of the episode's success radius."""
     cfg = env.config
     return ShortestPathFollower(env.scene.grid, env.goal_field, env.episode.goal[:2],
-                                cfg.motion.turn_angle, stop_distance=0.8 * env.success_radius)
+                                cfg.motion.turn_angle,
+                                stop_distance=cfg.expert_stop_fraction * env.success_radius)

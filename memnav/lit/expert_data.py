@@ -146,6 +146,8 @@ def settings_key(settings: dict[str, Any]) -> str:
 
 OLD_GOALS_PER_START = 10
 """Episodes per start of the datasets collected before ``goals_per_start`` existed."""
+OLD_EXPERT_STOP_FRACTION = 0.8
+"""Where the expert stopped before ``expert_stop_fraction`` existed (left out of the key)."""
 
 
 def _motion_key(motion) -> dict[str, Any]:
@@ -171,6 +173,8 @@ def collection_settings(cfg, workers: int, seed: int, rank: int = 0,
            "workers": workers, "seed": seed,
            "motion": _motion_key(cfg.motion), "grid": asdict(cfg.grid),
            "rank": rank, "world_size": world_size}
+    if cfg.expert_stop_fraction != OLD_EXPERT_STOP_FRACTION:  # the labels' STOP moves
+        out["expert_stop_fraction"] = cfg.expert_stop_fraction  # (older datasets keep their key)
     if cfg.goals_per_start != OLD_GOALS_PER_START:  # datasets from before the option
         out["goals_per_start"] = cfg.goals_per_start  # used 10 and keep their key
     files = {s: f for s in cfg.scenes if (f := scene_fingerprint(s))}

@@ -115,6 +115,9 @@ class TaskConfig:
     """Bonus of a successful STOP."""
     failed_stop_reward: float = 0.0
     """Reward of a STOP outside the success radius (paper: 0)."""
+    expert_stop_fraction: float = 0.8
+    """The expert STOPs under this fraction of the success distance
+    (``ImageNavConfig.expert_stop_fraction``; imitation's labels, not PPO's reward)."""
 
     def env_config(self, camera: CameraConfig, goal_direction_info: bool = False
                    ) -> ImageNavConfig:
@@ -127,6 +130,7 @@ class TaskConfig:
                               progress_mode=self.progress_mode,
                               success_reward=self.success_reward,
                               failed_stop_reward=self.failed_stop_reward,
+                              expert_stop_fraction=self.expert_stop_fraction,
                               goal_direction_info=goal_direction_info, camera=camera)
 
 
