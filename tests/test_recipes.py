@@ -181,7 +181,9 @@ def test_the_wide_ppo_recipe_shares_the_clone_and_trains_on_all_four_bins(tmp_pa
     ("data_aug_all_bins_replay_2x_cpu", "data_aug_all_bins_replay_cpu", "ppo.max_env_steps",
      107520),
     ("data_aug_all_bins_wide_replay_cpu", "data_aug_all_bins_wide_ppo_cpu",
-     "model.augment_replay", True)])
+     "model.augment_replay", True),
+    ("data_aug_all_bins_replay_deep_stop25_cpu", "data_aug_all_bins_replay_deep_stop_cpu",
+     "task.failed_stop_reward", -0.25)])
 def test_the_replay_tuning_recipes_change_one_fine_tuning_option(tmp_path, name, base, key,
                                                                  value):
     base, tuned = (resolve(n, 0, tmp_path) for n in (base, name))
