@@ -493,8 +493,12 @@ def test_every_shipped_fit_stage_parses_as_the_cli_parses_it(tmp_path):
                 assert cfg["model"]["init_args"]["imitation"]["val_episodes"] == 48
                 assert cfg["model"]["init_args"]["evaluation"]["max_steps"] == 500
             if stage.name == "finetune" and "augment" in recipe.vars:  # the hard fine-tuning
-                cost = {"data_aug_all_bins_replay_stop25_cpu": -0.25}.get(name, -0.5)
+                cost = -0.25 if "stop25" in name else -0.5  # the *stop25* recipes halve it
                 assert cfg["model"]["init_args"]["task"]["failed_stop_reward"] == cost
+            if stage.name == "imitation":  # where the expert stops: the deep-stop recipes move it
+                fraction = 0.4 if "deep_stop" in name else 0.8
+                assert cfg["model"]["init_args"]["task"].get("expert_stop_fraction",
+                                                             0.8) == fraction
             paper = name.endswith("_paper") or name.startswith("paper_")
             if paper and stage.name in ("stage1", "imitation", "finetune", "ppo"):
                 assert cfg["trainer"]["strategy"] == "ddp" and cfg["trainer"]["num_nodes"] == 4
