@@ -126,6 +126,30 @@ def test_failure_modes_by_hand(tmp_path, capsys):
     assert row.split(" | ")[2:7] == ["8", "25.0 %", "50.0 %", "25.0 %", "33.3 %"]
 
 
+def test_failure_modes_with_stop_scores_by_hand(capsys):
+    """With the detector's probability at each STOP pose: its medians over the short stops
+    and over the successes, per bin; nan where a bin has none; the columns appear in the
+    table only where every method has them."""
+    from memnav.eval.failures import STOP_SCORE_COLUMNS, failure_modes, failures_markdown
+
+    eps = [_walk("easy", True, True, 20, 0.5, 0.5), _walk("easy", True, True, 22, 0.4, 0.4),
+           _walk("easy", False, True, 10, 2.0, 2.0), _walk("easy", False, False, 500, 4.0, 4.0),
+           _walk("hard", False, True, 40, 3.0, 1.0)]
+    scores = [0.9, 0.7, 0.6, math.nan, 0.3]  # the step-limit episode has no STOP pose
+    modes = failure_modes(eps, stop_scores=scores)
+    short, good = STOP_SCORE_COLUMNS
+    assert modes["easy"][short] == pytest.approx(0.6)
+    assert modes["easy"][good] == pytest.approx(0.8)  # median of 0.9 and 0.7
+    assert modes["hard"][short] == pytest.approx(0.3) and math.isnan(modes["hard"][good])
+    assert modes["overall"][short] == pytest.approx(0.45)
+    assert short not in failure_modes(eps)["easy"]
+    with pytest.raises(ValueError, match="4 stop scores for 5 episodes"):
+        failure_modes(eps, stop_scores=scores[:4])
+    table = failures_markdown({"A": modes})
+    assert short in table.splitlines()[0] and "| A | easy |" in table and "0.80" in table
+    assert short not in failures_markdown({"A": modes, "B": failure_modes(eps)})
+
+
 def _outcomes(difficulty: str, successes: str, prefix: str = "e") -> list[dict]:
     """One episode per character of ``successes`` ('1' success, '0' failure), ids in order."""
     return [{"episode_id": f"{prefix}{difficulty}{k}", "difficulty": difficulty,

@@ -15,7 +15,7 @@ from memnav.envs.motion import Action
 from memnav.envs.render import CameraConfig
 from memnav.eval.agents import RandomAgent
 from memnav.eval.harness import eval_config, run_episode
-from memnav.eval.stop_rule import NearGoalStop, replay, replay_episode
+from memnav.eval.stop_rule import NearGoalStop, replay, replay_episode, stop_scores
 from memnav.models.bearing import BearingNet
 from memnav.models.near_goal import NearGoalNet
 
@@ -115,6 +115,55 @@ def test_a_cut_episode_is_scored_where_it_stops(env, net):
         assert c["spl"] == pytest.approx(shortest / max(shortest, walked) if near else 0.0)
         assert "collisions" not in c and "memory_episodic" not in c
         assert c["trajectory"][-1] == c["trajectory"][-2] == row["trajectory"][t]
+
+
+def test_stop_scores_are_the_detector_at_the_stop_pose(env, detector):
+    """At the pose where an episode chose STOP the score is the replay's score there (the
+    same render, goal and net); an episode that did not stop has none; a pooled row's
+    ``end_pose`` gives the same score; a stop pose of another env is an error."""
+    plain = _run(env, n=3)
+    replayed = replay(env, detector, plain)
+    cuts = [r.cut(-1.0) if k < 2 else r.row for k, r in enumerate(replayed)]  # 2 stop at once
+    cuts[2] = dict(cuts[2], stopped=False, success=False)
+    scores = stop_scores(env, detector, cuts)
+    assert scores[:2] == pytest.approx([r.predicted[0] for r in replayed[:2]], abs=1e-6)
+    assert math.isnan(scores[2])
+    t = len(replayed[0].predicted) // 2  # a stop mid-walk
+    mid = dict(replayed[0].row, stopped=True, distance_to_goal=float(replayed[0].true[t]),
+               trajectory=replayed[0].row["trajectory"][:t + 1])
+    assert stop_scores(env, detector, [mid])[0] == pytest.approx(replayed[0].predicted[t],
+                                                                   abs=1e-6)
+    pooled = {k: v for k, v in mid.items() if k != "trajectory"} | {
+        "end_pose": mid["trajectory"][-1]}
+    assert stop_scores(env, detector, [pooled]) == stop_scores(env, detector, [mid])
+    with pytest.raises(ValueError, match="not the env it ran in"):
+        stop_scores(env, detector, [dict(mid, distance_to_goal=mid["distance_to_goal"] + 0.5)])
+    with pytest.raises(ValueError, match="neither a trajectory nor an end_pose"):
+        stop_scores(env, detector, [{k: v for k, v in mid.items() if k != "trajectory"}])
+
+
+def test_failures_cli_scores_the_stop_poses_of_a_pooled_file(tmp_path, env, detector,
+                                                            near_goal_ckpt):
+    """``pool`` keeps each episode's last pose; ``failures --detector-checkpoint`` re-renders
+    it and adds the detector's medians at the short and the successful stops."""
+    rows = [r.cut(-1.0) for r in replay(env, detector, _run(env, n=2))]  # both STOP at once
+    assert all(r["stopped"] for r in rows)
+    raw, pooled = tmp_path / "raw.json", tmp_path / "pooled.json"
+    raw.write_text(json.dumps({"split": "val", "method": "walker", "episodes": rows}))
+    run = [sys.executable, "-m", "memnav.eval"]
+    proc = subprocess.run(run + ["pool", "--episodes", str(raw), "--out", str(pooled)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    kept = json.loads(pooled.read_text())["episodes"]
+    assert [e["end_pose"] for e in kept] == [r["trajectory"][-1] for r in rows]
+    proc = subprocess.run(run + ["failures", "--episodes", f"walker={pooled}",
+                                 "--detector-checkpoint", near_goal_ckpt, "--size", "16"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    header, *lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("| ")]
+    assert "p(near) at short stops" in header
+    overall = next(ln for ln in lines if ln.startswith("| walker | overall |"))
+    assert 0.0 <= float(overall.split(" | ")[-2]) <= 1.0  # the short stops' median p
 
 
 def test_the_wrapper_stops_only_under_the_threshold(net):

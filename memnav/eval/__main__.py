@@ -219,8 +219,36 @@ def failures(args) -> str:
     from memnav.eval.failures import failure_modes, failures_markdown
 
     pooled = _pooled(args.episodes)
-    return _write(failures_markdown({name: failure_modes(eps, args.near)
+    scores = {name: None for name in pooled}
+    if args.detector_checkpoint:
+        scores = _stop_scores(pooled, args)
+    return _write(failures_markdown({name: failure_modes(eps, args.near, scores[name])
                                      for name, eps in pooled.items()}), args.out)
+
+
+def _stop_scores(pooled: dict[str, list[dict]], args) -> dict[str, dict[str, float]]:
+    """Per NAME, the near-goal detector's probability at each STOP pose, re-rendered in the
+    split's houses (the files name their split)."""
+    from memnav.envs.imagenav import ImageNavEnv
+    from memnav.envs.render import CameraConfig
+    from memnav.eval.harness import eval_config
+    from memnav.eval.stop_rule import stop_scores
+    from memnav.models.near_goal import check_detector, load_near_goal_net
+
+    splits = {_load_run(p.partition("=")[2]).get("split") for p in args.episodes}
+    if len(splits) != 1 or None in splits:
+        raise SystemExit(f"--detector-checkpoint: expected one split written in every file, "
+                         f"got {splits}")
+    split = splits.pop()
+    net = load_near_goal_net(args.detector_checkpoint)
+    check_detector(net, args.views, args.size, eval_config(split).success_distance,
+                   "--detector-checkpoint")
+    env = ImageNavEnv(eval_config(split, camera=CameraConfig(views=args.views, height=args.size,
+                                                             width=args.size)))
+    try:
+        return {name: stop_scores(env, net, eps) for name, eps in pooled.items()}
+    finally:
+        env.close()
 
 
 def paired(args) -> str:
@@ -265,6 +293,7 @@ def pool(args) -> Path:
                    if k in ("start", "goal") or not isinstance(v, (list, dict))}
             if "trajectory" in e:  # what `failures` reads of it
                 row["closest_approach"] = closest_approach(e)
+                row["end_pose"] = list(e["trajectory"][-1])
             rows.append(row)
     from memnav.eval.episodes_file import write_episodes
 
@@ -519,6 +548,11 @@ def parser() -> argparse.ArgumentParser:
                    help="as for `table`: a NAME given more than once pools its files")
     f.add_argument("--near", type=float, default=1.0,
                    help="'passed near': a failure came this close (m, straight line)")
+    f.add_argument("--detector-checkpoint", default=None,
+                   help="a near-goal detector (a near-goal stage checkpoint): also its median "
+                   "probability at the short and the successful STOP poses, re-rendered")
+    f.add_argument("--views", type=int, default=4, help="as the agent saw them")
+    f.add_argument("--size", type=int, default=64, help="pixels per view side, as the agent's")
     f.add_argument("--out", default=None, help="also write the markdown here")
     pa = sub.add_parser("paired", help="two methods episode by episode, per training seed")
     pa.add_argument("--a", required=True, help="method A's name in --episodes")

@@ -233,6 +233,45 @@ def replay(env: ImageNavEnv, net, rows: list[dict], batch: int = 64,
     return out
 
 
+def stop_pose(row: dict) -> list[float] | None:
+    """The pose where ``row``'s agent chose STOP (its last): from the trajectory, or the
+    ``end_pose`` a pooled file keeps (``python -m memnav.eval pool``); None if it did not
+    stop."""
+    if not row["stopped"]:
+        return None
+    if "trajectory" in row:
+        return list(row["trajectory"][-1])
+    if "end_pose" in row:
+        return list(row["end_pose"])
+    raise ValueError(f"episode {row.get('episode_id')!r}: neither a trajectory nor an "
+                     "end_pose to find where it stopped (pool it again with this memnav)")
+
+
+@torch.no_grad()
+def stop_scores(env: ImageNavEnv, net, rows: list[dict]) -> list[float]:
+    """Per row, the signal's score (``as_signal(net)``) at the pose where the agent chose
+    STOP (nan where it did not stop): what the detector said where the policy decided it had
+    arrived. A pose whose distance here is not the stored one (another env) is an error
+    naming the episode."""
+    signal, out = as_signal(net), []
+    for row in rows:
+        pose = stop_pose(row)
+        if pose is None:
+            out.append(math.nan)
+            continue
+        obs, _ = env.reset(options={"episode": _episode(row)})
+        end = env.distance_at(pose[0], pose[1])
+        if not math.isclose(end, float(row["distance_to_goal"]), rel_tol=1e-9, abs_tol=1e-9):
+            raise ValueError(f"episode {row['episode_id']!r} (scene {row['scene_id']!r}): its "
+                             f"stop pose is {end:.3f} m from the goal here but "
+                             f"{row['distance_to_goal']:.3f} m in the file: not the env it ran "
+                             "in (split, scenes, grid)")
+        goal = signal.encode(torch.as_tensor(obs["goal"])[None])
+        rgb = torch.as_tensor(env.panorama_at(*pose))[None]
+        out.append(float(signal.score(rgb, goal)[0]))
+    return out
+
+
 def fired(replayed: list[Replayed], threshold: float) -> float:
     """The fraction of episodes the rule ends (at or before where they ended)."""
     return float(np.mean([bool(r.signal.fires(r.predicted, threshold).any())
