@@ -544,7 +544,8 @@ def test_killed_env_worker_is_restarted_and_training_goes_on():
     m.teardown("fit")
 
 
-def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp_path):
+def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, near_goal_ckpt,
+                                                                 tmp_path):
     import hashlib
     import json
     import subprocess
@@ -594,6 +595,20 @@ def test_cli_test_on_a_tiny_checkpoint_writes_table_and_summary(stage1_ckpt, tmp
     assert [r["episode_id"] for r in rows] == [e["episode_id"] for e in episodes]
     assert [r["trajectory"] for r in rows] == [e["trajectory"] for e in episodes]
     assert [r["memory_episodic"] for r in rows] == [e["memory_episodic"] for e in episodes]
+    # with a STOP veto above every probability no episode ends by STOP (the flags of a
+    # recipe's test stage: --veto-detector, --veto-below)
+    from memnav.eval.run import AgentOptions
+
+    vetoed = json.loads(run_shard(f"policy:{ckpt}", load_protocol(tmp_path / "two.yaml"),
+                                  tmp_path / "veto", AgentOptions(veto_detector=near_goal_ckpt,
+                                                                  veto_below=1.0),
+                                  shard=1, num_shards=2).read_text())
+    assert vetoed["method"] == "+ episodic memory + no STOP at p(near) < 1"
+    assert not any(r["stopped"] for r in vetoed["episodes"])
+    assert [r["episode_length"] for r in vetoed["episodes"]] == [8] * 4
+    for plain, v in zip(rows, vetoed["episodes"]):  # the same walk up to the first refusal
+        assert v["trajectory"][:len(plain["trajectory"]) - 1] == plain["trajectory"][:-1]
+        assert v["vetoed_stops"] >= plain["stopped"]
     # fit does not evaluate by itself (eval_during_fit is off); validate uses the val houses
     assert not (tmp_path / "ppo_cpu" / "version_0" / "validate").exists()
     cli("validate", "--ckpt_path", str(ckpt), "--model.evaluation.scenes", "1",

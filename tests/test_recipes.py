@@ -222,6 +222,43 @@ def test_the_deep_stop_recipe_changes_only_where_the_clones_expert_stops(tmp_pat
     assert deep.stage("finetune").spec["config"] == base.stage("finetune").spec["config"]
 
 
+@pytest.mark.parametrize("name, base", [
+    ("data_aug_all_bins_replay_veto_cpu", "data_aug_all_bins_replay_cpu"),
+    ("data_aug_all_bins_replay_deep_stop25_veto_cpu", "data_aug_all_bins_replay_deep_stop25_cpu")])
+def test_the_veto_recipes_evaluate_the_same_policy_with_the_detector(tmp_path, name, base):
+    """Every stage up to the fine-tuning is the base recipe's (no training); its val and test
+    stages read the near_goal stage's detector as `run`'s --veto-detector, with --veto-below
+    0.9; a test stage without inputs reads only its checkpoint (its key is unchanged)."""
+    base, veto = (resolve(n, 0, tmp_path) for n in (base, name))
+    for stage in ("stage1", "bearing", "near_goal", "imitation", "finetune"):
+        assert veto.stage(stage).key == base.stage(stage).key, stage
+    for stage in ("finetune_val", "test"):
+        v, b = veto.stage(stage), base.stage(stage)
+        assert v.inputs == {"veto_detector": ("near_goal", "best"), "ckpt_path": ("finetune", "last")}
+        assert b.inputs == {"ckpt_path": ("finetune", "last")}
+        assert v.spec["options"] == {**b.spec["options"], "veto_below": 0.9}
+        assert v.spec["protocol"] == b.spec["protocol"] and v.key != b.key
+    assert {s.name for s in veto.stages if s.kind == "test"} == {"test", "finetune_val"}
+
+
+def test_a_test_stage_passes_its_inputs_to_run_as_flags(tmp_path, monkeypatch):
+    """A test stage's inputs become flags of `memnav.eval run` beside its options; its
+    checkpoint is the agent, not a flag."""
+    from memnav.recipes import stages
+    from memnav.recipes.plan import PlannedStage
+
+    seen = {}
+    monkeypatch.setattr(stages, "_eval_run", lambda stage, agent, out, options, log, echo:
+                        seen.update(agent=agent, options=options) or out)
+    stage = PlannedStage("test", "test", "k", tmp_path, {"options": {"veto_below": "0.8"}})
+    outputs, _ = stages._test(None, stage, {"ckpt_path": Path("/c/last.ckpt"),
+                                            "veto_detector": Path("/d/best.ckpt")},
+                              tmp_path / "log", False)
+    assert seen == {"agent": "policy:/c/last.ckpt",
+                    "options": {"veto_below": "0.8", "veto_detector": "/d/best.ckpt"}}
+    assert outputs == {"episodes": tmp_path / "episodes.json"}
+
+
 def test_the_curve_pair_sits_on_the_rows_stages_and_differs_only_in_memory(tmp_path):
     plans = {n: resolve(n, 0, tmp_path) for n in ("data_aug_cpu", "data_aug_curve_cpu",
                                                  "ep_memory_aug_curve_cpu")}

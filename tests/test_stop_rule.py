@@ -15,8 +15,10 @@ from memnav.envs.motion import Action
 from memnav.envs.render import CameraConfig
 from memnav.eval.agents import RandomAgent
 from memnav.eval.harness import eval_config, run_episode
-from memnav.eval.stop_rule import NearGoalStop, replay, replay_episode, stop_scores
+from memnav.eval.agents import PolicyAgent
+from memnav.eval.stop_rule import NearGoalStop, NearGoalVeto, replay, replay_episode, stop_scores
 from memnav.models.bearing import BearingNet
+from memnav.models.agent import AgentConfig, MemoryAgent
 from memnav.models.near_goal import NearGoalNet
 
 COMPARED = ("success", "spl", "soft_spl", "distance_to_goal", "path_length", "episode_length",
@@ -164,6 +166,54 @@ def test_failures_cli_scores_the_stop_poses_of_a_pooled_file(tmp_path, env, dete
     assert "p(near) at short stops" in header
     overall = next(ln for ln in lines if ln.startswith("| walker | overall |"))
     assert 0.0 <= float(overall.split(" | ")[-2]) <= 1.0  # the short stops' median p
+
+
+def _stopper() -> MemoryAgent:
+    """A small policy whose most likely action is always STOP (its actor's STOP bias)."""
+    torch.manual_seed(2)
+    agent = MemoryAgent(AgentConfig(backbone="small", size=16, hidden=16, head_hidden=0,
+                                    augment=False)).eval()
+    with torch.no_grad():
+        agent.policy.actor.bias[int(Action.STOP)] += 100.0
+    return agent
+
+
+def test_the_veto_refuses_every_stop_under_the_threshold(env, detector):
+    """Under a threshold of 0 no STOP is refused: the episodes are the policy's own (STOP at
+    once). Above every probability every STOP is refused: the episode runs to the step limit,
+    each step takes the policy's most likely other action, which is also the next step's
+    previous-action input, and the row counts the refusals."""
+    def rows(threshold):
+        wrap = lambda a: NearGoalVeto(a, detector, threshold)  # noqa: E731
+        out, (obs, info) = [], env.reset(seed=4)
+        agent = wrap(PolicyAgent(_stopper()))
+        for k in range(2):
+            if k:
+                obs, info = env.reset()
+            out.append(run_episode(agent, env, obs, info))
+        return out, agent
+
+    plain, agent = rows(0.0)
+    assert [r["episode_length"] for r in plain] == [1, 1] and all(r["stopped"] for r in plain)
+    assert [r["vetoed_stops"] for r in plain] == [0, 0]
+    vetoed, agent = rows(1.0)
+    assert [r["episode_length"] for r in vetoed] == [env.config.max_steps] * 2
+    assert not any(r["stopped"] for r in vetoed)
+    assert [r["vetoed_stops"] for r in vetoed] == [env.config.max_steps] * 2
+    logits = agent.agent.logits
+    other = int(torch.where(torch.arange(len(logits)) == int(Action.STOP), -math.inf,
+                            logits).argmax())
+    assert int(agent.agent.acting.prev_action[0]) == other != int(Action.STOP)
+
+
+def test_the_veto_takes_only_a_near_goal_detector(net, detector):
+    policy = PolicyAgent(_stopper())
+    with pytest.raises(TypeError, match="near-goal detector"):
+        NearGoalVeto(policy, net, 0.9)  # a goal-bearing network
+    with pytest.raises(ValueError, match="probability in"):
+        NearGoalVeto(policy, detector, 1.5)
+    with pytest.raises(TypeError, match="cannot replace its action"):
+        NearGoalVeto(RandomAgent(seed=0), detector, 0.9)
 
 
 def test_the_wrapper_stops_only_under_the_threshold(net):

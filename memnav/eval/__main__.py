@@ -84,6 +84,11 @@ def _agent_args(p: argparse.ArgumentParser) -> None:
                    help="bearing: STOP under this predicted distance (m)")
     p.add_argument("--bearing-turn-threshold", type=float, default=15.0,
                    help="bearing: turn, not walk, beyond this predicted bearing (degrees)")
+    p.add_argument("--veto-detector", default=None,
+                   help="policy: a near-goal detector checkpoint; a STOP where its probability "
+                   "is under --veto-below is refused (the policy's next most likely action)")
+    p.add_argument("--veto-below", type=float, default=0.9,
+                   help="policy, with --veto-detector: refuse a STOP under this probability")
 
 
 def _env_config(args, render: bool = True):

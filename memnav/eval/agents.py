@@ -163,7 +163,13 @@ class PolicyAgent:
                               {k: torch.as_tensor(obs[k])[None] for k in ("rgb", "goal")},
                               greedy=self.greedy, generator=self.gen)
         self.attention = None if step.attention is None else step.attention[0].cpu().numpy()
+        self.logits = step.logits[0].detach().cpu()  # what a STOP veto picks the next action by
         return int(step.actions[0])
+
+    def replace_action(self, action: int) -> None:
+        """The env is sent ``action`` instead of the one ``act`` just returned: the next step's
+        previous-action input is then this one (``NearGoalVeto``)."""
+        self.acting.prev_action[0] = int(action)
 
     def memory_positions(self) -> dict[str, list]:
         """Positions (x, y) where the stored memory slots were taken."""

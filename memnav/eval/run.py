@@ -58,6 +58,11 @@ class AgentOptions:
     """bearing: STOP under this predicted distance (m)."""
     bearing_turn_threshold: float = 15.0
     """bearing: turn, not walk, beyond this predicted bearing (degrees)."""
+    veto_detector: str | None = None
+    """policy: a near-goal detector checkpoint; a STOP where its probability is under
+    ``veto_below`` is refused (``memnav.eval.stop_rule.NearGoalVeto``; not in the paper)."""
+    veto_below: float = 0.9
+    """policy, with ``veto_detector``: the probability under which a STOP is refused."""
     workdir: str | None = None
     """sptm: where its exploration walks are cached (default: beside the output)."""
 
@@ -97,27 +102,38 @@ def policy_name(config) -> str:
 
 def policy_agent(trained, greedy: bool = True, seed: int = 0, stop_below: float | None = None,
                  stop_detector: str | None = None, stop_above: float = 0.5,
-                 success_distance: float = 1.0):
+                 success_distance: float = 1.0, veto_detector: str | None = None,
+                 veto_below: float = 0.9):
     """A ``MemoryAgent`` as the harness drives it (``PolicyAgent``), with the optional STOP
     rules of ``memnav.eval.stop_rule`` (a goal-bearing network's predicted distance under
-    ``stop_below``, or a near-goal detector's probability above ``stop_above``)."""
+    ``stop_below``, or a near-goal detector's probability above ``stop_above``) and the
+    optional STOP veto (a near-goal detector's probability under ``veto_below``)."""
     from memnav.eval.agents import PolicyAgent
-    from memnav.eval.stop_rule import NearGoalStop
+    from memnav.eval.stop_rule import NearGoalStop, NearGoalVeto
 
     agent = PolicyAgent(trained, greedy=greedy, seed=seed)
+    if veto_detector is not None:
+        agent = NearGoalVeto(agent, _detector(veto_detector, trained, success_distance,
+                                              "--veto-detector"), veto_below)
     if stop_below is not None:
         if trained.bearing is None:
             raise ValueError("evaluation.stop_below: the policy reads no goal-bearing network "
                              "(model.bearing_checkpoint) to predict the distance")
         agent = NearGoalStop(agent, trained.bearing, stop_below)
     if stop_detector is not None:
-        from memnav.models.near_goal import check_detector, load_near_goal_net
-
-        det = load_near_goal_net(stop_detector)
-        c = trained.config
-        check_detector(det, c.views, c.size, success_distance, "evaluation.stop_detector")
-        agent = NearGoalStop(agent, det, stop_above)
+        agent = NearGoalStop(agent, _detector(stop_detector, trained, success_distance,
+                                              "evaluation.stop_detector"), stop_above)
     return agent
+
+
+def _detector(path: str, trained, success_distance: float, where: str):
+    """A near-goal detector checked against the policy's camera and the env's radius."""
+    from memnav.models.near_goal import check_detector, load_near_goal_net
+
+    det = load_near_goal_net(path)
+    c = trained.config
+    check_detector(det, c.views, c.size, success_distance, where)
+    return det
 
 
 def _baseline(kind: str, opts: AgentOptions, protocol: Protocol, out: Path):
@@ -203,8 +219,12 @@ def run_shard(agent: str, protocol: Protocol, out: str | Path, opts: AgentOption
         trained = MemoryAgent.from_checkpoint(ckpt, map_location=device)
         c = trained.config
         camera = CameraConfig(views=c.views, height=c.size, width=c.size)
-        actor, method, render = policy_agent(trained, not opts.sample, protocol.seed), \
-            policy_name(c), True
+        actor = policy_agent(trained, not opts.sample, protocol.seed,
+                             success_distance=env_config(protocol, camera).success_distance,
+                             veto_detector=opts.veto_detector, veto_below=opts.veto_below)
+        method, render = policy_name(c), True
+        if opts.veto_detector is not None:
+            method += f" + no STOP at p(near) < {opts.veto_below:g}"
     elif kind == "blind":
         from memnav.eval.blind import best_walker
 

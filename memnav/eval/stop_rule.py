@@ -149,6 +149,63 @@ class NearGoalStop:
         return getattr(self.agent, "episode_extras", None)
 
 
+class NearGoalVeto:
+    """A ``PolicyAgent`` whose STOP is refused where the near-goal detector's probability
+    that the goal is within the success radius is under ``threshold``: the policy's most
+    likely other action is taken instead (not in the paper). The opposite of
+    ``NearGoalStop``: the policies stop short where the detector is unsure
+    (``memnav.eval failures --detector-checkpoint``). It changes what the policy sees next,
+    so it runs the agent again (no replay).
+
+    Args:
+        agent: a ``PolicyAgent`` (it needs the step's ``logits`` and ``replace_action``).
+        net: a near-goal detector (``load_near_goal_net``) or a signal of one.
+        threshold: the probability under which a STOP is refused (0: never refused).
+    """
+
+    def __init__(self, agent, net, threshold: float):
+        self.signal = as_signal(net)
+        if not isinstance(self.signal, NearProbability):
+            raise TypeError("NearGoalVeto: a STOP veto reads a near-goal detector's "
+                            f"probability, got {type(net).__name__}")
+        if not 0.0 <= threshold <= 1.0:
+            raise ValueError(f"NearGoalVeto: threshold must be a probability in [0, 1], got "
+                             f"{threshold}")
+        if not hasattr(agent, "replace_action"):
+            raise TypeError(f"NearGoalVeto: {type(agent).__name__} cannot replace its action "
+                            "(a PolicyAgent can)")
+        self.agent, self.threshold = agent, float(threshold)
+        self.name = f"{getattr(agent, 'name', 'agent')} + no STOP at p(near) < {threshold:g}"
+        self.goal_features: torch.Tensor | None = None
+        self.vetoed = 0
+
+    def reset(self, env, obs, info) -> None:
+        self.goal_features, self.vetoed = None, 0
+        self.agent.reset(env, obs, info)
+
+    @torch.no_grad()
+    def act(self, env, obs, info) -> int:
+        action = self.agent.act(env, obs, info)
+        if action != int(Action.STOP):
+            return action
+        if self.goal_features is None:
+            self.goal_features = self.signal.encode(torch.as_tensor(obs["goal"])[None])
+        p = self.signal.score(torch.as_tensor(obs["rgb"])[None], self.goal_features)[0]
+        if p >= self.threshold:
+            return action
+        logits = self.agent.logits.clone()
+        logits[int(Action.STOP)] = -math.inf
+        other = int(logits.argmax())
+        self.agent.replace_action(other)
+        self.vetoed += 1
+        return other
+
+    def episode_extras(self) -> dict:
+        """The wrapped agent's, and how many STOPs were refused this episode."""
+        extras = getattr(self.agent, "episode_extras", None)
+        return {**(extras() if extras else {}), "vetoed_stops": self.vetoed}
+
+
 @dataclass
 class Replayed:
     """One stored episode's poses, as ``replay_episode`` measured them.

@@ -41,7 +41,7 @@ TOP_KEYS = {"description", "additions", "defaults", "vars", "seeds", "stages", "
 KINDS = ("fit", "test", "baselines", "blind", "check")
 STAGE_KEYS = {
     "fit": {"kind", "defaults", "overrides", "inputs", "seeded"},
-    "test": {"kind", "of", "protocol", "shards", "options"},
+    "test": {"kind", "of", "protocol", "shards", "options", "inputs"},
     "baselines": {"kind", "protocol", "methods", "inputs", "shards", "options"},
     "blind": {"kind", "protocol"},
     "check": {"kind", "of", "protocol", "sample"},

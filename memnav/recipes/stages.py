@@ -7,7 +7,9 @@
   (``attempt0``, ``attempt1``, ...: Lightning deletes a reused directory's ``metrics.csv``).
 - ``test``: ``python -m memnav.eval run --agent policy:CKPT`` of a fit stage's last
   checkpoint on a protocol (``configs/eval/``), ``shards`` processes over whole houses
-  (``options``: more flags of ``run``, e.g. ``device: cuda``); output ``episodes``, pooled.
+  (``options``: more flags of ``run``, e.g. ``device: cuda``; ``inputs``: flags given an
+  earlier stage's output, e.g. ``{veto_detector: near_goal.best}``); output ``episodes``,
+  pooled.
 - ``baselines``: ``python -m memnav.eval run`` for each method on a protocol; one output per
   method.
 - ``blind``: ``python -m memnav.eval blind``: the best blind walkers of the protocol's
@@ -194,9 +196,10 @@ def _eval_run(stage: PlannedStage, agent: str, out: Path, options: dict, log: Pa
 
 def _test(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, echo: bool
           ) -> tuple[dict[str, Path], dict]:
+    flags = {k: str(v) for k, v in inputs.items() if k != "ckpt_path"}  # e.g. veto_detector
     return {"episodes": _eval_run(stage, f"policy:{inputs['ckpt_path']}",
-                                  stage.dir / "episodes.json", stage.spec["options"], log,
-                                  echo)}, {}
+                                  stage.dir / "episodes.json",
+                                  {**stage.spec["options"], **flags}, log, echo)}, {}
 
 
 def _baselines(plan: Plan, stage: PlannedStage, inputs: dict[str, Path], log: Path, echo: bool
