@@ -23,6 +23,7 @@ tables:
       - {label: "+ data augmentation + near input, seed 0, clone on all four bins, PPO on the act-time augmentation draw (model.augment_replay)", file: test400_seed0_data_aug_all_bins_replay_cpu.json, wall: "clone 28.7 + PPO 18.4 min"}
       - {label: "+ data augmentation + near input, seed 1, clone on all four bins, PPO on the act-time augmentation draw (model.augment_replay)", file: test400_seed1_data_aug_all_bins_replay_cpu.json, wall: "clone 49.3 (beside CI) + PPO 14.9 min"}
       - {label: "+ data augmentation + near input, seed 0, clone on all four bins with the expert stopping under 0.4 m, PPO on the act-time augmentation draw with failed-STOP cost 0.25", file: test400_seed0_data_aug_all_bins_replay_deep_stop25_cpu.json, wall: "clone 29 + PPO 14.1 min"}
+      - {label: "the same policy with its STOPs refused where the near-goal detector gives under 0.9 (test-time veto, no training)", file: test400_seed0_data_aug_all_bins_replay_deep_stop25_veto_cpu.json, wall: "clone 29 + PPO 14.1 min (test 21 min)"}
       - {label: "+ episodic memory + near input, seed 0", file: hard05_seed0_ep_memory_near_input.json, wall: "PPO 17 min; clone 73 min beside other runs (seed 1's alone: 21)", readme: true}
       - {label: "+ episodic memory + near input, seed 1", file: hard05_seed1_ep_memory_near_input.json, wall: "41 min"}
       - {label: "+ episodic memory + near input, seed 2", file: hard05_seed2_ep_memory_near_input.json, wall: "37 min"}
