@@ -13,12 +13,11 @@ import torch
 from memnav.envs.imagenav import ImageNavEnv
 from memnav.envs.motion import Action
 from memnav.envs.render import CameraConfig
-from memnav.eval.agents import RandomAgent
+from memnav.eval.agents import PolicyAgent, RandomAgent
 from memnav.eval.harness import eval_config, run_episode
-from memnav.eval.agents import PolicyAgent
 from memnav.eval.stop_rule import NearGoalStop, NearGoalVeto, replay, replay_episode, stop_scores
-from memnav.models.bearing import BearingNet
 from memnav.models.agent import AgentConfig, MemoryAgent
+from memnav.models.bearing import BearingNet
 from memnav.models.near_goal import NearGoalNet
 
 COMPARED = ("success", "spl", "soft_spl", "distance_to_goal", "path_length", "episode_length",

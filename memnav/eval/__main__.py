@@ -193,16 +193,49 @@ def _load_episodes(path: str) -> list[dict]:
     return _load_run(path)["episodes"]
 
 
-def _pooled(items: list[str]) -> dict[str, list[dict]]:
+def _pooled(items: list[str], splits: set | None = None) -> dict[str, list[dict]]:
     """``NAME=PATH`` items as episodes per name: a name given twice pools its files (training
-    seeds, evaluation shards)."""
+    seeds, evaluation shards); the split each file names is added to ``splits`` if given."""
     pooled: dict[str, list[dict]] = {}
     for item in items:
         name, sep, path = item.partition("=")
         if not sep:
             raise SystemExit(f"--episodes {item!r}: expected NAME=PATH")
-        pooled.setdefault(name, []).extend(_load_episodes(path))
+        run = _load_run(path)
+        pooled.setdefault(name, []).extend(run["episodes"])
+        if splits is not None:
+            splits.add(run.get("split"))
     return pooled
+
+
+def _one_split(splits: set, flag: str) -> str:
+    """The one split every file names (the houses to re-render their poses in)."""
+    if len(splits) != 1 or None in splits:
+        raise SystemExit(f"{flag}: expected one split written in every file, got {splits}")
+    return next(iter(splits))
+
+
+def _replay_env(split: str, views: int, size: int):
+    """The split's houses seen through the agent's camera, to re-render stored poses (the
+    rows name their episodes)."""
+    from memnav.envs.imagenav import ImageNavEnv
+    from memnav.envs.render import CameraConfig
+    from memnav.eval.harness import eval_config
+
+    return ImageNavEnv(eval_config(split, camera=CameraConfig(views=views, height=size,
+                                                              width=size)))
+
+
+def _near_goal_detector(path: str, views: int, size: int, split: str):
+    """A near-goal detector (``--detector-checkpoint``) checked against the agent's camera
+    and the split's success radius."""
+    from memnav.eval.harness import eval_config
+    from memnav.models.near_goal import check_detector, load_near_goal_net
+
+    net = load_near_goal_net(path)
+    check_detector(net, views, size, eval_config(split).success_distance,
+                   "--detector-checkpoint")
+    return net
 
 
 def _write(text: str, out: str | None) -> str:
@@ -223,37 +256,21 @@ def table(args) -> str:
 def failures(args) -> str:
     from memnav.eval.failures import failure_modes, failures_markdown
 
-    pooled = _pooled(args.episodes)
+    splits: set = set()
+    pooled = _pooled(args.episodes, splits)
     scores = {name: None for name in pooled}
-    if args.detector_checkpoint:
-        scores = _stop_scores(pooled, args)
+    if args.detector_checkpoint:  # the detector at each STOP pose, re-rendered
+        from memnav.eval.stop_rule import stop_scores
+
+        split = _one_split(splits, "--detector-checkpoint")
+        net = _near_goal_detector(args.detector_checkpoint, args.views, args.size, split)
+        env = _replay_env(split, args.views, args.size)
+        try:
+            scores = {name: stop_scores(env, net, eps) for name, eps in pooled.items()}
+        finally:
+            env.close()
     return _write(failures_markdown({name: failure_modes(eps, args.near, scores[name])
                                      for name, eps in pooled.items()}), args.out)
-
-
-def _stop_scores(pooled: dict[str, list[dict]], args) -> dict[str, dict[str, float]]:
-    """Per NAME, the near-goal detector's probability at each STOP pose, re-rendered in the
-    split's houses (the files name their split)."""
-    from memnav.envs.imagenav import ImageNavEnv
-    from memnav.envs.render import CameraConfig
-    from memnav.eval.harness import eval_config
-    from memnav.eval.stop_rule import stop_scores
-    from memnav.models.near_goal import check_detector, load_near_goal_net
-
-    splits = {_load_run(p.partition("=")[2]).get("split") for p in args.episodes}
-    if len(splits) != 1 or None in splits:
-        raise SystemExit(f"--detector-checkpoint: expected one split written in every file, "
-                         f"got {splits}")
-    split = splits.pop()
-    net = load_near_goal_net(args.detector_checkpoint)
-    check_detector(net, args.views, args.size, eval_config(split).success_distance,
-                   "--detector-checkpoint")
-    env = ImageNavEnv(eval_config(split, camera=CameraConfig(views=args.views, height=args.size,
-                                                             width=args.size)))
-    try:
-        return {name: stop_scores(env, net, eps) for name, eps in pooled.items()}
-    finally:
-        env.close()
 
 
 def paired(args) -> str:
@@ -440,32 +457,22 @@ def stop_rule(args) -> dict:
     the tables, the per-threshold episodes (``--save``) and the per-pose scores (``--json``)."""
     import numpy as np
 
-    from memnav.envs.imagenav import ImageNavEnv
-    from memnav.envs.render import CameraConfig
-    from memnav.eval.harness import eval_config
     from memnav.eval.metrics import aggregate, as_json
     from memnav.eval.stop_rule import as_signal, fired, replay
     from memnav.eval.table import markdown
 
     runs = [_load_run(p) for p in args.episodes]
-    splits = {r.get("split") for r in runs}
-    if len(splits) != 1 or None in splits:
-        raise SystemExit(f"--episodes: expected one split written in every file, got {splits}")
+    split = _one_split({r.get("split") for r in runs}, "--episodes")
     rows = [e for r in runs for e in r["episodes"]]
     method = runs[0].get("method", "agent")
-    split = splits.pop()
     if args.detector_checkpoint:
-        from memnav.models.near_goal import check_detector, load_near_goal_net
-        net, prefix = load_near_goal_net(args.detector_checkpoint), "above"
-        check_detector(net, args.views, args.size, eval_config(split).success_distance,
-                       "--detector-checkpoint")
+        net, prefix = _near_goal_detector(args.detector_checkpoint, args.views, args.size,
+                                          split), "above"
     else:
         from memnav.models.bearing import load_bearing_net
         net, prefix = load_bearing_net(args.bearing_checkpoint), "below"
     signal = as_signal(net)
-    # the split's houses, seen through the agent's camera (the rows name their episodes)
-    env = ImageNavEnv(eval_config(split, camera=CameraConfig(views=args.views, height=args.size,
-                                                             width=args.size)))
+    env = _replay_env(split, args.views, args.size)
     try:
         replayed = replay(env, signal, rows, progress=lambda i, n: print(
             f"\r{i}/{n} episodes replayed", end="", file=sys.stderr, flush=True))

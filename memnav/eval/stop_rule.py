@@ -110,6 +110,14 @@ def as_signal(net):
                     f"{type(net).__name__}")
 
 
+def _score_here(wrapper, obs) -> np.ndarray:
+    """``wrapper.signal``'s score of the observation, the goal encoded once per episode into
+    ``wrapper.goal_features`` (its ``reset`` clears it)."""
+    if wrapper.goal_features is None:
+        wrapper.goal_features = wrapper.signal.encode(torch.as_tensor(obs["goal"])[None])
+    return wrapper.signal.score(torch.as_tensor(obs["rgb"])[None], wrapper.goal_features)
+
+
 class NearGoalStop:
     """Any harness agent, but STOP wherever the signal of ``net`` fires at ``threshold``.
 
@@ -136,10 +144,7 @@ class NearGoalStop:
 
     @torch.no_grad()
     def act(self, env, obs, info) -> int:
-        if self.goal_features is None:
-            self.goal_features = self.signal.encode(torch.as_tensor(obs["goal"])[None])
-        s = self.signal.score(torch.as_tensor(obs["rgb"])[None], self.goal_features)
-        if self.signal.fires(s, self.threshold)[0]:
+        if self.signal.fires(_score_here(self, obs), self.threshold)[0]:
             return int(Action.STOP)
         return self.agent.act(env, obs, info)
 
@@ -188,10 +193,7 @@ class NearGoalVeto:
         action = self.agent.act(env, obs, info)
         if action != int(Action.STOP):
             return action
-        if self.goal_features is None:
-            self.goal_features = self.signal.encode(torch.as_tensor(obs["goal"])[None])
-        p = self.signal.score(torch.as_tensor(obs["rgb"])[None], self.goal_features)[0]
-        if p >= self.threshold:
+        if _score_here(self, obs)[0] >= self.threshold:
             return action
         logits = self.agent.logits.clone()
         logits[int(Action.STOP)] = -math.inf
@@ -246,6 +248,16 @@ def _episode(row: dict) -> Episode:
                    float(row["geodesic_distance"]), row["difficulty"], goal_radius=None)
 
 
+def _check_end(env: ImageNavEnv, row: dict, pose, where: str, what: str) -> None:
+    """``pose`` (the episode's end) must be as far from the goal in ``env`` as ``row`` says:
+    else ``row`` ran in another env (split, scenes, grid), an error naming it."""
+    end = env.distance_at(pose[0], pose[1])
+    if not math.isclose(end, float(row["distance_to_goal"]), rel_tol=1e-9, abs_tol=1e-9):
+        raise ValueError(f"{where}: its {what} is {end:.3f} m from the goal here but "
+                         f"{row['distance_to_goal']:.3f} m in the file: not the env it ran in "
+                         "(split, scenes, grid)")
+
+
 def replay_episode(env: ImageNavEnv, net, row: dict, batch: int = 64) -> Replayed:
     """Re-renders ``row``'s trajectory in ``env`` (the camera the agent had) and scores
     every pose the agent acted at with ``net``'s signal (``as_signal``). A row whose
@@ -270,11 +282,7 @@ def replay_episode(env: ImageNavEnv, net, row: dict, batch: int = 64) -> Replaye
     for a, b in zip(poses[:n - 1], poses[1:n]):  # summed in the env's order: the same floats
         walked += math.hypot(b[0] - a[0], b[1] - a[1])
         path.append(walked)
-    end = env.distance_at(poses[-1][0], poses[-1][1])
-    if not math.isclose(end, float(row["distance_to_goal"]), rel_tol=1e-9, abs_tol=1e-9):
-        raise ValueError(f"{where}: its last pose is {end:.3f} m from the goal here but "
-                         f"{row['distance_to_goal']:.3f} m in the file: not the env it ran in "
-                         "(split, scenes, grid)")
+    _check_end(env, row, poses[-1], where, "last pose")
     return Replayed(row, np.concatenate(pred) if pred else np.zeros(0), true,
                     np.array(path[:n]), env.success_radius, signal)
 
@@ -317,12 +325,8 @@ def stop_scores(env: ImageNavEnv, net, rows: list[dict]) -> list[float]:
             out.append(math.nan)
             continue
         obs, _ = env.reset(options={"episode": _episode(row)})
-        end = env.distance_at(pose[0], pose[1])
-        if not math.isclose(end, float(row["distance_to_goal"]), rel_tol=1e-9, abs_tol=1e-9):
-            raise ValueError(f"episode {row['episode_id']!r} (scene {row['scene_id']!r}): its "
-                             f"stop pose is {end:.3f} m from the goal here but "
-                             f"{row['distance_to_goal']:.3f} m in the file: not the env it ran "
-                             "in (split, scenes, grid)")
+        _check_end(env, row, pose, f"episode {row['episode_id']!r} (scene {row['scene_id']!r})",
+                   "stop pose")
         goal = signal.encode(torch.as_tensor(obs["goal"])[None])
         rgb = torch.as_tensor(env.panorama_at(*pose))[None]
         out.append(float(signal.score(rgb, goal)[0]))

@@ -137,8 +137,6 @@ def resolve(recipe: Recipe | str | Path, seed: int, out: str | Path,
             of = stages[raw["of"]]
             if of.kind != "fit":
                 raise ValueError(f"{where}.of: {raw['of']} is a {of.kind} stage, not a fit")
-            if spec.kind == "check" and inputs:
-                raise ValueError(f"{where}.inputs: a check stage reads only its fit's checkpoint")
             inputs = {**inputs, "ckpt_path": (raw["of"], "last")}  # test: more flags of `run`
             resolved = {"protocol": _protocol(raw, where)}
             if spec.kind == "test":
